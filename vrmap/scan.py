@@ -1,0 +1,51 @@
+"""The merged laser scan the navigator consumes: every beam of every sensor, in the map frame."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Scan:
+    """Beams of one or more range sensors, all in the `map` frame.
+
+    origins: (n, 2) beam origin (the sensor's position), m.
+    angles:  (n,) beam direction, rad, counter-clockwise from the map x axis.
+    ranges:  (n,) measured range, m. NaN, inf or negative means "not observed".
+    hits:    (n,) True where the beam returned from a surface; False for "no return
+             within max_range" (free up to max_range, unknown beyond).
+    sensor:  (n,) integer sensor index; beams of one sensor are in scan order.
+    max_range: the sensors' maximum range, m.
+    """
+
+    origins: np.ndarray
+    angles: np.ndarray
+    ranges: np.ndarray
+    hits: np.ndarray
+    sensor: np.ndarray
+    max_range: float
+
+    def __post_init__(self) -> None:
+        n = len(self.angles)
+        if self.origins.shape != (n, 2):
+            raise ValueError(f"Scan.origins must be ({n}, 2), got {self.origins.shape}")
+        for name in ("ranges", "hits", "sensor"):
+            if getattr(self, name).shape != (n,):
+                raise ValueError(f"Scan.{name} must have shape ({n},)")
+        if not self.max_range > 0:
+            raise ValueError("Scan.max_range must be positive")
+
+    def __len__(self) -> int:
+        return len(self.angles)
+
+    def endpoints(self) -> np.ndarray:
+        """(n, 2) map-frame end of each valid beam (hit point or max-range point); NaN if invalid."""
+        r = np.where(self.valid(), np.where(self.hits, self.ranges, self.max_range), np.nan)
+        return self.origins + r[:, None] * np.column_stack((np.cos(self.angles), np.sin(self.angles)))
+
+    def valid(self) -> np.ndarray:
+        """Beams that observed something: a finite, non-negative range, or no return."""
+        r = self.ranges
+        return ~self.hits | (np.isfinite(r) & (r >= 0))
