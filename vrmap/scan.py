@@ -41,9 +41,10 @@ class Scan:
         return len(self.angles)
 
     def endpoints(self) -> np.ndarray:
-        """(n, 2) map-frame end of each valid beam (hit point or max-range point); NaN if invalid."""
+        """(n, 2) map-frame end of each valid beam (hit or max-range point); NaN if invalid."""
         r = np.where(self.valid(), np.where(self.hits, self.ranges, self.max_range), np.nan)
-        return self.origins + r[:, None] * np.column_stack((np.cos(self.angles), np.sin(self.angles)))
+        u = np.column_stack((np.cos(self.angles), np.sin(self.angles)))
+        return self.origins + r[:, None] * u
 
     def valid(self) -> np.ndarray:
         """Beams that observed something: a finite, non-negative range, or no return."""

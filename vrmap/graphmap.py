@@ -1,0 +1,278 @@
+"""The variable-resolution graph map: nodes, cells, links, rules A-1..A-3 and B (SPEC.md).
+
+Node ids are 0, 1, 2, ... in creation order. The goal node of the current trial is the id
+GOAL (-1); it is not part of the saved map. Positions are in the map frame, metres.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import numpy as np
+
+from vrmap.cell import Cell, polygon_extent
+from vrmap.params import Params
+from vrmap.spatial import GridIndex
+
+GOAL = -1
+START_TOLERANCE = 0.02
+"""A trial starting this close to an existing node starts from that node, m."""
+LINK_TOLERANCE = 1e-9
+"""Relative slack in rule B's coverage test, for rounding only."""
+
+
+class GraphMap:
+    """Nodes, their cells and links; grows as nodes are expanded, kept across trials."""
+
+    def __init__(self, params: Params) -> None:
+        self.params = params
+        self.n = 0
+        self.xy = np.zeros((64, 2))
+        self.visited = np.zeros(64, bool)
+        self.radius = np.zeros(64)
+        self.f = np.zeros((64, params.m))
+        self.adj: list[dict[int, float]] = []
+        self.index = GridIndex(params.rmax)
+        self.visited_index = GridIndex(params.rmax)
+        self.max_radius = 0.0
+        self.goal: np.ndarray | None = None
+        self.goal_links: dict[int, float] = {}
+        self._parent: list[int] = []
+        self._unvisited_in: list[int] = []
+
+    # ----- nodes and links ------------------------------------------------------------------
+
+    def add_node(self, x: float, y: float) -> int:
+        """Add an unvisited node at (x, y) and return its id."""
+        if self.n == len(self.xy):
+            grow = len(self.xy)
+            self.xy = np.concatenate((self.xy, np.zeros((grow, 2))))
+            self.visited = np.concatenate((self.visited, np.zeros(grow, bool)))
+            self.radius = np.concatenate((self.radius, np.zeros(grow)))
+            self.f = np.concatenate((self.f, np.zeros((grow, self.params.m))))
+        nid = self.n
+        self.n += 1
+        self.xy[nid] = (x, y)
+        self.adj.append({})
+        self.index.insert(nid, x, y)
+        self._parent.append(nid)
+        self._unvisited_in.append(1)
+        return nid
+
+    def link(self, a: int, b: int) -> None:
+        """Add the real link a-b with its Euclidean length as cost."""
+        if a == b or b in self.adj[a]:
+            return
+        cost = float(np.hypot(*(self.xy[a] - self.xy[b])))
+        self.adj[a][b] = cost
+        self.adj[b][a] = cost
+        ra, rb = self._find(a), self._find(b)
+        if ra != rb:
+            self._parent[rb] = ra
+            self._unvisited_in[ra] += self._unvisited_in[rb]
+
+    def set_cell(self, nid: int, cell: Cell) -> None:
+        """Make `nid` visited with `cell` (no rules applied; see `expand`)."""
+        if not self.visited[nid]:
+            self._unvisited_in[self._find(nid)] -= 1
+            self.visited_index.insert(nid, *self.xy[nid])
+        self.visited[nid] = True
+        self.radius[nid] = cell.radius
+        self.f[nid] = cell.f
+        self.max_radius = max(self.max_radius, cell.radius)
+
+    def cell(self, nid: int) -> Cell | None:
+        if nid == GOAL or not self.visited[nid]:
+            return None
+        return Cell(self.xy[nid], self.radius[nid], self.f[nid])
+
+    def position(self, nid: int) -> np.ndarray:
+        return self.goal if nid == GOAL else self.xy[nid]
+
+    def neighbours(self, nid: int) -> Iterator[tuple[int, float]]:
+        """(neighbour, cost): real links, the goal link, an unvisited node's virtual link."""
+        if nid == GOAL:
+            return
+        yield from self.adj[nid].items()
+        if self.goal is None:
+            return
+        if nid in self.goal_links:
+            yield GOAL, self.goal_links[nid]
+        elif not self.visited[nid]:
+            yield GOAL, float(np.hypot(*(self.xy[nid] - self.goal)))
+
+    def link_count(self) -> int:
+        return sum(len(a) for a in self.adj) // 2
+
+    def max_links_per_node(self) -> int:
+        return max((len(a) for a in self.adj), default=0)
+
+    # ----- trials ---------------------------------------------------------------------------
+
+    def set_goal(self, goal) -> None:
+        """Create n_G at `goal`, linked to every visited node whose cell contains it."""
+        self.goal = np.asarray(goal, float)
+        self.goal_links = {}
+        for v in self.visited_index.within(self.xy, *self.goal, self.max_radius):
+            self._link_goal_if_inside(int(v))
+
+    def clear_goal(self) -> None:
+        self.goal = None
+        self.goal_links = {}
+
+    def start_node(self, x: float, y: float) -> int:
+        """The node a trial starting at (x, y) starts from: an existing one there, or a new one."""
+        near = self.index.within(self.xy, x, y, START_TOLERANCE)
+        if near.size:
+            return int(near[0])
+        nid = self.add_node(x, y)
+        self._link_into_cells(np.array([nid]))
+        return nid
+
+    def goal_in_cell(self, nid: int) -> bool:
+        return nid in self.goal_links
+
+    def can_progress(self, nid: int) -> bool:
+        """False when no unvisited node and no goal link is reachable from `nid` (unreachable)."""
+        root = self._find(nid)
+        if self._unvisited_in[root] > 0:
+            return True
+        return any(self._find(v) == root for v in self.goal_links)
+
+    # ----- expansion: SPEC.md rules ---------------------------------------------------------
+
+    def expand(self, nid: int, d: np.ndarray) -> list[int]:
+        """Build the cell of `nid` from its free distance `d`, add nodes (A-1..A-3), links (B).
+
+        Returns the ids of the new nodes.
+        """
+        p = self.params
+        cell = Cell.from_free_distance(self.xy[nid], d, p.rmin, p.rmax, p.rth)
+        self.set_cell(nid, cell)
+        boundary = self._proposals(cell)
+        boundary = boundary[~self._inside_other_cells(boundary, nid)]  # A-3
+        new = self._add_merged(cell.center, boundary)
+        self._link_visited(nid)
+        self._link_into_cells(new, exclude=nid)
+        if self.goal is not None:
+            self._link_goal_if_inside(nid)
+        return new.tolist()
+
+    def _proposals(self, cell: Cell) -> np.ndarray:
+        """(k, 2) boundary points where rules A-1 and A-2 put nodes (before A-3 and inset)."""
+        m, f, big = cell.m, cell.f, cell.is_arc()
+        dtheta = 2 * np.pi / m
+        k = np.arange(m)
+        nxt = (k + 1) % m
+        change = big != big[nxt]  # A-2(a): arc <-> obstacle, node on the arc side
+        corner = np.where(big[k[change]], k[change], nxt[change])
+        jump = np.abs(f - f[nxt]) > self.params.jump  # A-2(b): occlusion, node at the far end
+        far = np.where(f[k[jump]] >= f[nxt[jump]], k[jump], nxt[jump])
+        dirs = np.unique(np.concatenate((corner, far)))
+        angles, radii = dirs * dtheta, f[dirs]
+        goal_dir = self._goal_crossing(cell)  # A-1
+        if goal_dir is not None:
+            angles, radii = np.append(goal_dir[0], angles), np.append(goal_dir[1], radii)
+        return cell.center + radii[:, None] * np.column_stack((np.cos(angles), np.sin(angles)))
+
+    def _goal_crossing(self, cell: Cell) -> tuple[float, float] | None:
+        """(angle, radius) where the segment to the goal leaves the cell through an arc or an
+        occlusion edge, or None (goal inside, no goal, or the boundary there is obstacle)."""
+        if self.goal is None:
+            return None
+        dx, dy = self.goal - cell.center
+        angle = math.atan2(dy, dx)
+        radius = float(cell.extent(np.array([angle]))[0])
+        if math.hypot(dx, dy) <= radius:
+            return None
+        m = cell.m
+        k0 = int(np.mod(angle, 2 * np.pi) // (2 * np.pi / m)) % m
+        k1 = (k0 + 1) % m
+        big = cell.is_arc()
+        occlusion = abs(cell.f[k0] - cell.f[k1]) > self.params.jump
+        return (angle, radius) if (big[k0] and big[k1]) or occlusion else None
+
+    def _inside_other_cells(self, points: np.ndarray, nid: int) -> np.ndarray:
+        """(k,) True where a point lies in the cell of a visited node other than `nid`."""
+        inside = np.zeros(len(points), bool)
+        if len(points) == 0:
+            return inside
+        c = self.xy[nid]
+        others = self.visited_index.within(self.xy, *c, self.radius[nid] + self.max_radius)
+        others = others[others != nid]
+        if others.size == 0:
+            return inside
+        pi, ci = np.divmod(np.arange(len(points) * others.size), others.size)
+        ci = others[ci]
+        d = points[pi] - self.xy[ci]
+        dist = np.hypot(d[:, 0], d[:, 1])
+        close = dist <= self.radius[ci]
+        pi, ci, d, dist = pi[close], ci[close], d[close], dist[close]
+        ext = polygon_extent(self.f, ci, np.arctan2(d[:, 1], d[:, 0]))
+        np.logical_or.at(inside, pi, dist <= ext)
+        return inside
+
+    def _add_merged(self, center: np.ndarray, boundary: np.ndarray) -> np.ndarray:
+        """Inset each boundary point toward `center`, drop those within `merge` of a node or of
+        an earlier proposal, add the rest as unvisited nodes; their ids."""
+        if len(boundary) == 0:
+            return np.zeros(0, int)
+        v = boundary - center
+        r = np.hypot(v[:, 0], v[:, 1])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            scale = np.where(r > 0, (r - np.minimum(self.params.inset, r / 2)) / r, 0.0)
+        pts = center + v * scale[:, None]
+        merge = self.params.merge
+        reach = float(r.max()) + merge
+        existing = self.xy[self.index.within(self.xy, *center, reach)]
+        if len(existing):
+            gap = np.linalg.norm(pts[:, None, :] - existing[None, :, :], axis=2).min(axis=1)
+            pts = pts[gap >= merge]
+        new: list[int] = []
+        for x, y in pts:
+            if all(math.hypot(x - self.xy[j, 0], y - self.xy[j, 1]) >= merge for j in new):
+                new.append(self.add_node(float(x), float(y)))
+        return np.array(new, int)
+
+    def _link_visited(self, nid: int) -> None:
+        """Rule B for the newly visited `nid` against every node within reach."""
+        c = self.xy[nid]
+        cand = self.index.within(self.xy, *c, self.radius[nid] + self.max_radius)
+        cand = cand[cand != nid]
+        if cand.size == 0:
+            return
+        d = self.xy[cand] - c
+        dist = np.hypot(d[:, 0], d[:, 1])
+        angle = np.arctan2(d[:, 1], d[:, 0])
+        own = polygon_extent(self.f, np.full(cand.size, nid), angle)
+        theirs = np.where(self.visited[cand], polygon_extent(self.f, cand, angle + np.pi), 0.0)
+        for j in cand[own + theirs >= dist * (1 - LINK_TOLERANCE)]:
+            self.link(nid, int(j))
+
+    def _link_into_cells(self, nodes: np.ndarray, exclude: int = GOAL) -> None:
+        """Rule B for unvisited `nodes`: link to each visited node whose cell holds the segment."""
+        for u in nodes:
+            vs = self.visited_index.within(self.xy, *self.xy[u], self.max_radius)
+            vs = vs[vs != exclude]
+            if vs.size == 0:
+                continue
+            d = self.xy[u] - self.xy[vs]
+            dist = np.hypot(d[:, 0], d[:, 1])
+            ext = polygon_extent(self.f, vs, np.arctan2(d[:, 1], d[:, 0]))
+            for v in vs[ext >= dist * (1 - LINK_TOLERANCE)]:
+                self.link(int(u), int(v))
+
+    def _link_goal_if_inside(self, v: int) -> None:
+        d = self.goal - self.xy[v]
+        dist = float(np.hypot(*d))
+        angle = np.array([math.atan2(d[1], d[0])])
+        if dist <= float(polygon_extent(self.f, np.array([v]), angle)[0]):
+            self.goal_links[v] = dist
+
+    def _find(self, a: int) -> int:
+        parent = self._parent
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a

@@ -1,0 +1,124 @@
+"""The navigation loop of SPEC.md (paper Fig. 3) over any `Base`."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from vrmap.base import Base
+from vrmap.freespace import free_distance
+from vrmap.graphmap import GOAL, GraphMap
+from vrmap.rtastar import RTAStar
+
+
+@dataclass
+class RunResult:
+    """What one trial did; `to_dict` gives the fields of result.json (DESIGN.md)."""
+
+    status: str
+    message: str
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    moves: int
+    path_length_m: float
+    waypoints: list[tuple[float, float]]
+    nodes: int
+    visited_nodes: int
+    links: int
+    max_links_per_node: int
+    decision_s: list[float] = field(repr=False)
+    sim_time_s: float
+    wall_time_s: float
+
+    @property
+    def reached(self) -> bool:
+        return self.status == "reached"
+
+    def decision_ms(self) -> dict[str, float]:
+        """Median, p99 and max decision time per node visit, ms."""
+        if not self.decision_s:
+            return {"median": 0.0, "p99": 0.0, "max": 0.0}
+        ms = np.asarray(self.decision_s) * 1e3
+        return {"median": float(np.median(ms)), "p99": float(np.percentile(ms, 99)),
+                "max": float(ms.max())}
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        del d["decision_s"]
+        d["decision_ms"] = self.decision_ms()
+        d["start"], d["goal"] = list(self.start), list(self.goal)
+        d["waypoints"] = [list(w) for w in self.waypoints]
+        return d
+
+
+Observer = Callable[[GraphMap, int], None]
+"""Called after each node visit with the map and the current node id."""
+
+
+class Navigator:
+    """Drives `base` to goals, growing `gmap`; the map carries over between `run` calls."""
+
+    def __init__(self, base: Base, gmap: GraphMap, observer: Observer | None = None) -> None:
+        self.base = base
+        self.gmap = gmap
+        self.observer = observer
+
+    def run(self, goal) -> RunResult:
+        """One trial from the base's current position to `goal` (map frame, m)."""
+        gmap, base, p = self.gmap, self.base, self.gmap.params
+        wall0, sim0 = time.perf_counter(), base.sim_time()
+        goal = (float(goal[0]), float(goal[1]))
+        gmap.set_goal(goal)
+        search = RTAStar(gmap, GOAL, p.depth)
+        x, y, _ = base.pose()
+        current = gmap.start_node(x, y)
+        waypoints = [tuple(map(float, gmap.xy[current]))]
+        moves, travelled, decisions = 0, 0.0, []
+        status, message = "step_limit", f"move budget of {p.max_moves} used up"
+        try:
+            while True:
+                if not gmap.visited[current]:
+                    scan = base.scan()
+                    t0 = time.perf_counter()
+                    d = free_distance(scan, gmap.xy[current], p.rho, p.m, p.rmax)
+                    gmap.expand(current, d)
+                else:
+                    t0 = time.perf_counter()
+                if gmap.goal_in_cell(current):
+                    decisions.append(time.perf_counter() - t0)
+                    target, nxt = goal, GOAL
+                elif not gmap.can_progress(current):
+                    decisions.append(time.perf_counter() - t0)
+                    status, message = "unreachable", "no unvisited node or goal link is reachable"
+                    break
+                else:
+                    nxt = search.step(current)
+                    decisions.append(time.perf_counter() - t0)
+                    target = tuple(gmap.position(nxt))
+                if self.observer:
+                    self.observer(gmap, current)
+                if moves >= p.max_moves:
+                    break
+                result = base.move_to(*target)
+                moves += 1
+                travelled += result.travelled_m
+                if result.status != "arrived":
+                    base.stop()
+                    status, message = "fault", result.message or f"move ended: {result.status}"
+                    break
+                waypoints.append((float(target[0]), float(target[1])))
+                if nxt == GOAL:
+                    status, message = "reached", "goal reached"
+                    break
+                current = nxt
+        finally:
+            gmap.clear_goal()
+        return RunResult(
+            status=status, message=message, start=waypoints[0], goal=goal, moves=moves,
+            path_length_m=travelled, waypoints=waypoints, nodes=gmap.n,
+            visited_nodes=int(gmap.visited[: gmap.n].sum()), links=gmap.link_count(),
+            max_links_per_node=gmap.max_links_per_node(), decision_s=decisions,
+            sim_time_s=base.sim_time() - sim0, wall_time_s=time.perf_counter() - wall0)
