@@ -28,11 +28,14 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from vrmap.scan import Scan
 
 OPEN = 1.0e3
 """Radius standing for "no bound" (no return within range), m."""
+DENSE_WINDOW = 24
+"""Bin offsets evaluated densely in `erode`; beyond it only near bins are paired."""
 
 
 def free_distance(
@@ -99,34 +102,36 @@ def erode(profile: np.ndarray, rho: float, rmax: float) -> np.ndarray:
     of bin j is the wedge beyond r_j; a disk moving along a direction outside the bin first
     touches it at its near corner (the ray diverges from the wedge's radial edge), so each
     (bin, direction) pair contributes t = r*cos(delta) - sqrt(rho^2 - (r*sin(delta))^2) where
-    r*sin(delta) <= rho, delta being the angle to the bin's nearest edge. Clipped to [0, rmax].
+    r*sin(delta) <= rho (else NaN: no contact), delta being the angle to the bin's nearest
+    edge. Offsets up to DENSE_WINDOW bins are evaluated densely on a sliding window; the few
+    near bins that reach farther add sparse pairs. Clipped to [0, rmax].
     """
     m = len(profile)
     dtheta = 2 * np.pi / m
-    relevant = np.flatnonzero(profile < rmax + rho).astype(np.int32)
-    if relevant.size == 0:
-        return np.full(m, float(rmax))
-    r = profile[relevant].astype(np.float32)
+    r = np.where(profile < rmax + rho, profile, np.inf).astype(np.float32)
     sin_d, cos_d = _edge_angle_tables(m)
-    # bins a disk can touch: the nearest edge is within asin(rho / r), so r*sin(delta) <= rho
-    reach = np.arcsin(np.minimum(1.0, rho / r))
-    w = np.minimum((reach / dtheta + 0.5).astype(np.int32), m // 4)
-    counts = 2 * w + 1
-    src = np.repeat(np.arange(r.size, dtype=np.int32), counts)
-    centre = np.repeat(np.cumsum(counts) - counts + w, counts)
-    off = np.arange(counts.sum(), dtype=np.int32) - centre
-    k = np.abs(off)
-    rs = r[src]
-    perp = rs * sin_d[k]
-    t = rs * cos_d[k] - np.sqrt(np.maximum(np.float32(rho * rho) - perp * perp, 0))
-    # directions j + off fall in [-m/4, m + m/4): scatter into a padded array, then fold
-    pad = m // 4
-    padded = np.full(m + 2 * pad, np.float32(rmax))
-    np.minimum.at(padded, relevant[src] + off + pad, t)
-    out = padded[pad:pad + m]
-    np.minimum(out[:pad], padded[pad + m:], out=out[:pad])
-    np.minimum(out[m - pad:], padded[:pad], out=out[m - pad:])
-    return np.clip(out, 0.0, rmax).astype(float)
+    rho2 = np.float32(rho * rho)
+    wd = min(DENSE_WINDOW, m // 4)
+    k = np.abs(np.arange(-wd, wd + 1))
+    window = sliding_window_view(np.concatenate((r[m - wd:], r, r[:wd])), 2 * wd + 1)
+    with np.errstate(invalid="ignore"):
+        perp = window * sin_d[k]
+        out = np.fmin.reduce(window * cos_d[k] - np.sqrt(rho2 - perp * perp), axis=1)
+        # bins that a disk can touch beyond the dense window: asin(rho / r) > wd*dtheta
+        reach = np.arcsin(np.minimum(1.0, rho / r))
+        far = np.minimum((reach / dtheta + 0.5).astype(np.int32), m // 4) - wd
+        near = np.flatnonzero(far > 0).astype(np.int32)
+        if near.size:
+            counts = far[near]
+            src = np.repeat(near, counts)
+            first = np.repeat(np.cumsum(counts) - counts, counts)
+            off = np.arange(counts.sum(), dtype=np.int32) - first + (wd + 1)
+            rs = r[src]
+            perp = rs * sin_d[off]
+            t = rs * cos_d[off] - np.sqrt(rho2 - perp * perp)
+            np.fmin.at(out, (src + off) % m, t)
+            np.fmin.at(out, (src - off) % m, t)
+    return np.clip(np.nan_to_num(out, nan=rmax), 0.0, rmax).astype(float)
 
 
 @functools.cache
