@@ -6,9 +6,10 @@ map frame. Two steps, both vectorised:
 
 1. `visible_profile`: the observed-free region seen from c, as a sector profile r_k: in
    the angular bin [theta_k - dtheta/2, theta_k + dtheta/2] everything nearer than r_k was
-   observed free. Each sensor's visibility polygon (its origin and beam end points) is put
-   in polar coordinates about c and the bin keeps the polygon's smallest radius; the union
-   of the sensors is the larger of their radii. The robot's own C-space disk (radius rho,
+   observed free. Each sensor's beam end points are put in polar coordinates about c;
+   between two neighbouring beams the region reaches as far as the nearer one (so a corner
+   between beams is never claimed free), and a bin keeps the smallest radius it overlaps;
+   the union of the sensors is the larger of their radii. The robot's own C-space disk (radius rho,
    established free when the node was placed) is free.
 2. `erode`: the first contact of the swept disk with the complement of that profile:
    each bin's complement is the half-line wedge beyond r_k; contacts come from its arc
@@ -87,7 +88,12 @@ def visible_profile(scan: Scan, center: np.ndarray, m: int, bridge: int = 2) -> 
         rel = _wrap(phi[sel] - heading)
         order = np.argsort(rel)
         rel, d = rel[order], dist[sel][order]
-        at_edges = np.interp(_wrap(edges - heading), rel, d, left=0.0, right=0.0)
+        # between two beams the free region reaches only as far as the nearer of them: a
+        # silhouette corner between beams must not be claimed free (no interpolation)
+        i = np.searchsorted(rel, _wrap(edges - heading))
+        inside = (i > 0) & (i < len(rel))
+        i = np.clip(i, 1, len(rel) - 1)
+        at_edges = np.where(inside, np.minimum(d[i - 1], d[i]), 0.0)
         sensor_r = np.minimum(at_edges[:-1], at_edges[1:])
         bins = np.rint(np.mod(phi[sel][order], 2 * np.pi) / dtheta).astype(int) % m
         np.minimum.at(sensor_r, bins, d)

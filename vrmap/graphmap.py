@@ -160,17 +160,21 @@ class GraphMap:
         return new.tolist()
 
     def _proposals(self, cell: Cell) -> np.ndarray:
-        """(k, 2) boundary points where rules A-1 and A-2 put nodes (before A-3 and inset)."""
+        """(k, 2) boundary points where rules A-1 and A-2 put nodes (before A-3 and inset).
+
+        A corner at vertex k is taken half a step (dtheta/2) toward its arc or far side, on
+        the chord there: at the vertex itself the neighbouring chord may run to the centre
+        (D = 0 next door), leaving a node on the vertex on a spike of zero width.
+        """
         m, f, big = cell.m, cell.f, cell.is_arc()
-        dtheta = 2 * np.pi / m
         k = np.arange(m)
         nxt = (k + 1) % m
         change = big != big[nxt]  # A-2(a): arc <-> obstacle, node on the arc side
-        corner = np.where(big[k[change]], k[change], nxt[change])
+        corner = np.where(big[k[change]], k[change] - 0.5, k[change] + 1.5)
         jump = np.abs(f - f[nxt]) > self.params.jump  # A-2(b): occlusion, node at the far end
-        far = np.where(f[k[jump]] >= f[nxt[jump]], k[jump], nxt[jump])
-        dirs = np.unique(np.concatenate((corner, far)))
-        angles, radii = dirs * dtheta, f[dirs]
+        far = np.where(f[k[jump]] >= f[nxt[jump]], k[jump] - 0.5, k[jump] + 1.5)
+        angles = np.unique(np.concatenate((corner, far))) * (2 * np.pi / m)
+        radii = cell.extent(angles)
         goal_dir = self._goal_crossing(cell)  # A-1
         if goal_dir is not None:
             angles, radii = np.append(goal_dir[0], angles), np.append(goal_dir[1], radii)
