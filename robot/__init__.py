@@ -1,1 +1,1 @@
-"""The robot: omni kinematics, trajectories, the PyBullet simulator, laser scanners, bases, wheel driver."""
+"""The robot: omni kinematics, trajectories, PyBullet simulator, laser scanners, bases, driver."""

@@ -34,15 +34,19 @@ def radius_iterates(d: np.ndarray, rmin: float, rmax: float, rth: float) -> Iter
 
 
 def cell_radius(d: np.ndarray, rmin: float, rmax: float, rth: float) -> float:
-    """R(n) = max(rmin, min(rmax, R_hat)) (eq. 2).
+    """R(n) = max(rmin, min(rmax, R_hat)) (eq. 2), R_hat by the paper's iteration, made exact.
 
-    R_hat is found by the paper's iteration, then made exact [ours]: the iteration stops at
-    an R_i that satisfies eq. (4) while R_{i-1} did not; between the two, the mean depth
-    g(r) = mean_k max(r - D_k, 0) is piecewise linear, so the largest r with g(r) <= rth is
-    solved for directly. On a half-disk this gives R_hat = 2*rth exactly (eq. 11).
+    The iteration descends from rmax and stops at the first R_i meeting test (6); the mean
+    depth g(r) = mean_k max(r - D_k, 0) is piecewise linear in r, so the largest r with
+    g(r) <= rth between R_i and R_{i-1} is solved for directly [ours]. When the iteration
+    ends for another reason (test (7), the cap, no change), its limit lies below the last
+    iterate and the same solve covers [0, R_i]: with rth = 0 that limit is min_k D_k, the
+    nearest obstacle. On a half-disk R_hat = 2*rth exactly (eq. 11).
     """
     iterates = list(radius_iterates(d, rmin, rmax, rth))
-    lo, hi = iterates[-1], iterates[max(len(iterates) - 2, 0)]
+    last = iterates[-1]
+    met = np.mean(np.maximum(last - d, 0.0)) <= rth
+    lo, hi = (last, iterates[max(len(iterates) - 2, 0)]) if met else (0.0, last)
     return float(max(rmin, min(rmax, _largest_radius_within_depth(d, rth, lo, hi))))
 
 
@@ -122,7 +126,7 @@ def polygon_extent(f_rows: np.ndarray, rows: np.ndarray, angles: np.ndarray) -> 
     alpha = a - k * dtheta
     f0 = f_rows[rows, k]
     f1 = f_rows[rows, (k + 1) % m]
-    denom = f0 * np.sin(dtheta - alpha) + f1 * np.sin(alpha)
+    denom = f1 * np.sin(dtheta - alpha) + f0 * np.sin(alpha)
     with np.errstate(divide="ignore", invalid="ignore"):
         r = np.where(denom > 0, f0 * f1 * np.sin(dtheta) / denom, 0.0)
     return r

@@ -16,12 +16,14 @@ map frame. Two steps, both vectorised:
    (the cap at r_k) and from its radial edges (occlusion edges).
 
 Beam conventions [ours, see SPEC.md]: a hit bounds the free region at its range; a beam with
-no return observed free space to max range, and, as in the paper ("D := Rmax when nothing is
-detected within range"), it does not bound D below rmax. A beam with a NaN, inf or negative
-range observed nothing: a run of such beams is blocked from the sensor out (never free),
-except that a run no wider than `bridge` beams takes the shorter of its neighbours' ranges
-(one missing beam hides no more than the gap between any two valid beams does, and treating
-it as a wall at the sensor would block a quarter of all directions).
+no return observed free space up to max range and nothing beyond, so it bounds the region at
+max range. (The paper sets D := Rmax when nothing is detected; with Rmax equal to the sensor
+range that lets a node's disk reach past what was seen, by up to rho, and a wall standing
+just beyond the range would be hit. So in open space D = max range - rho here.) A beam with
+a NaN, inf or negative range observed nothing: a run of such beams is blocked from the
+sensor out (never free), except that a run no wider than `bridge` beams takes the shorter of
+its neighbours' ranges (one missing beam hides no more than the gap between any two valid
+beams does, and treating it as a wall at the sensor would block a quarter of all directions).
 """
 
 from __future__ import annotations
@@ -33,8 +35,6 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from vrmap.scan import Scan
 
-OPEN = 1.0e3
-"""Radius standing for "no bound" (no return within range), m."""
 DENSE_WINDOW = 24
 """Bin offsets evaluated densely in `erode`; beyond it only near bins are paired."""
 
@@ -43,17 +43,16 @@ def free_distance(
     scan: Scan, center: np.ndarray, rho: float, m: int, rmax: float, bridge: int = 2
 ) -> np.ndarray:
     """(m,) free distance D_k in C-space from `center` (map frame, m) for theta_k = k*2*pi/m."""
-    profile = visible_profile(scan, np.asarray(center, float), m, bridge)
-    return erode(np.maximum(profile, rho), rho, rmax)
+    return erode(visible_profile(scan, np.asarray(center, float), m, rho, bridge), rho, rmax)
 
 
 def effective_ranges(scan: Scan, bridge: int = 2) -> np.ndarray:
     """(n,) range bounding the observed-free region along each beam, m.
 
-    Hits give their range, no-returns give OPEN, invalid beams 0 (blocked) unless they form
+    Hits give their range, no-returns max range, invalid beams 0 (blocked) unless they form
     a run of at most `bridge` beams between valid ones, which takes the shorter neighbour.
     """
-    r = np.where(scan.hits, scan.ranges, OPEN).astype(float)
+    r = np.where(scan.hits, scan.ranges, scan.max_range).astype(float)
     valid = scan.valid()
     r[~valid] = 0.0
     if bridge <= 0 or valid.all():
@@ -70,35 +69,83 @@ def effective_ranges(scan: Scan, bridge: int = 2) -> np.ndarray:
     return r
 
 
-def visible_profile(scan: Scan, center: np.ndarray, m: int, bridge: int = 2) -> np.ndarray:
-    """(m,) sector profile r_k of the observed-free region about `center`, m (see module doc)."""
+def visible_profile(scan: Scan, center: np.ndarray, m: int, rho: float,
+                    bridge: int = 2) -> np.ndarray:
+    """(m,) sector profile r_k of the observed-free region about `center`, m (see module doc).
+
+    Along each ray from the centre, a sensor covers what lies inside its field of view and
+    nearer than its range there; the profile is the first point that neither the robot's
+    own disk (radius rho) nor any sensor covers.
+    """
     dtheta = 2 * np.pi / m
     rng = effective_ranges(scan, bridge)
-    ux, uy = np.cos(scan.angles), np.sin(scan.angles)
-    ex = scan.origins[:, 0] + rng * ux - center[0]
-    ey = scan.origins[:, 1] + rng * uy - center[1]
-    dist = np.hypot(ex, ey)
+    ex = scan.origins[:, 0] + rng * np.cos(scan.angles) - center[0]
+    ey = scan.origins[:, 1] + rng * np.sin(scan.angles) - center[1]
     phi = np.where(rng > 0, np.arctan2(ey, ex), scan.angles)
-    dist = np.where(rng > 0, dist, 0.0)
-    edges = (np.arange(m + 1) - 0.5) * dtheta
-    profile = np.zeros(m)
+    dist = np.where(rng > 0, np.hypot(ex, ey), 0.0)
+    theta = np.arange(m) * dtheta
+    ray = np.column_stack((np.cos(theta), np.sin(theta)))
+    covered: list[tuple[np.ndarray, np.ndarray]] = []
     for s in np.unique(scan.sensor):
         sel = scan.sensor == s
         heading = _circular_mean(scan.angles[sel])
-        rel = _wrap(phi[sel] - heading)
-        order = np.argsort(rel)
-        rel, d = rel[order], dist[sel][order]
-        # between two beams the free region reaches only as far as the nearer of them: a
-        # silhouette corner between beams must not be claimed free (no interpolation)
-        i = np.searchsorted(rel, _wrap(edges - heading))
-        inside = (i > 0) & (i < len(rel))
-        i = np.clip(i, 1, len(rel) - 1)
-        at_edges = np.where(inside, np.minimum(d[i - 1], d[i]), 0.0)
-        sensor_r = np.minimum(at_edges[:-1], at_edges[1:])
-        bins = np.rint(np.mod(phi[sel][order], 2 * np.pi) / dtheta).astype(int) % m
-        np.minimum.at(sensor_r, bins, d)
-        np.maximum(profile, sensor_r, out=profile)
-    return profile
+        reach = _sensor_reach(phi[sel], dist[sel], heading, m)
+        rel = _wrap(scan.angles[sel] - heading)
+        t0, t1 = _blind_interval(scan.origins[sel][0] - center, heading, np.abs(rel).max(), ray)
+        covered.append((np.zeros(m), np.where(t0 > 0, np.minimum(reach, t0), 0.0)))
+        covered.append((t1, np.where(t1 < reach, reach, 0.0)))
+    edge = np.full(m, float(rho))
+    for _ in range(len(covered)):
+        for start, stop in covered:
+            edge = np.where(start <= edge, np.maximum(edge, stop), edge)
+    return edge
+
+
+def _sensor_reach(phi: np.ndarray, dist: np.ndarray, heading: float, m: int) -> np.ndarray:
+    """(m,) per bin about the centre, the smallest radius of one sensor's beam end points.
+
+    Between two beams the free region reaches only as far as the nearer of them, so a
+    silhouette corner between beams is never claimed free; 0 outside the sensor's fan.
+    """
+    dtheta = 2 * np.pi / m
+    rel = _wrap(phi - heading)
+    order = np.argsort(rel)
+    rel, d = rel[order], dist[order]
+    i = np.searchsorted(rel, _wrap((np.arange(m + 1) - 0.5) * dtheta - heading))
+    inside = (i > 0) & (i < len(rel))
+    i = np.clip(i, 1, len(rel) - 1)
+    at_edges = np.where(inside, np.minimum(d[i - 1], d[i]), 0.0)
+    reach = np.minimum(at_edges[:-1], at_edges[1:])
+    bins = np.rint(np.mod(phi[order], 2 * np.pi) / dtheta).astype(int) % m
+    np.minimum.at(reach, bins, d)
+    return reach
+
+
+def _blind_interval(offset: np.ndarray, heading: float, half_fov: float,
+                    ray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where each ray from the centre (unit directions `ray`, (m, 2)) runs through the blind
+    wedge behind a sensor at `offset` from the centre: (t0, t1), inf where it never does.
+
+    The blind wedge (width 2*pi - 2*half_fov < pi) is the intersection of two half-planes.
+    """
+    a1, a2 = heading + half_fov, heading - half_fov
+    u1, u2 = np.array([np.cos(a1), np.sin(a1)]), np.array([np.cos(a2), np.sin(a2)])
+    lo, hi = np.zeros(len(ray)), np.full(len(ray), np.inf)
+    # inside iff cross(u1, w) >= 0 and cross(w, u2) >= 0, where w(t) = -offset + t * ray
+    w0 = -np.asarray(offset, float)
+    for alpha, beta in ((_cross(u1, w0), _cross(u1, ray)), (-_cross(u2, w0), -_cross(u2, ray))):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            root = -alpha / beta
+        lo = np.where(beta > 0, np.maximum(lo, root), lo)
+        hi = np.where(beta < 0, np.minimum(hi, root), hi)
+        never = (beta == 0) & (alpha < 0)
+        lo, hi = np.where(never, np.inf, lo), np.where(never, np.inf, hi)
+    empty = lo >= hi
+    return np.where(empty, np.inf, lo), np.where(empty, np.inf, hi)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
 def erode(profile: np.ndarray, rho: float, rmax: float) -> np.ndarray:

@@ -1,0 +1,97 @@
+"""Cell radius (paper's iteration) and the star-polygon cell."""
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from vrmap.cell import Cell, cell_radius, radius_iterates
+from vrmap.freespace import free_distance
+from vrmap.planar import PlanarBase
+
+M = 1000
+free_dist = arrays(np.float64, M, elements=st.floats(0.0, 4.0))
+
+
+def half_disk(m=M, rmax=4.0):
+    d = np.full(m, rmax)
+    d[m // 2:] = 0.0
+    return d
+
+
+def test_node_on_a_straight_wall_gives_twice_rth():
+    for rth in (0.04, 0.1, 0.25):
+        assert cell_radius(half_disk(), 1e-3, 4.0, rth) == pytest.approx(2 * rth, abs=1e-12)
+
+
+def test_node_on_a_scanned_wall_gives_twice_rth():
+    rho = 0.24
+    base = PlanarBase([], (0, 0, 40, 40), (20.0, rho))
+    d = free_distance(base.scan(), np.array([20.0, rho]), rho, M, 4.0)
+    assert cell_radius(d, 1e-3, 4.0, 0.04) == pytest.approx(0.08, abs=0.002)
+
+
+def test_no_obstacle_in_range_gives_rmax():
+    assert cell_radius(np.full(M, 4.0), 0.3, 4.0, 0.04) == 4.0
+    # a scan of open space: D is 4 m less rho (unseen beyond range), so R is that
+    base = PlanarBase([], (0, 0, 40, 40), (20.0, 20.0))
+    d = free_distance(base.scan(), np.array([20.0, 20.0]), 0.24, M, 4.0)
+    assert cell_radius(d, 0.3, 4.0, 0.04) == pytest.approx(d.mean(), abs=0.04)
+
+
+def test_rmin_is_a_floor():
+    assert cell_radius(half_disk(), 0.3, 4.0, 0.04) == 0.3
+
+
+@settings(max_examples=200)
+@given(free_dist, st.floats(0.0, 0.5), st.floats(0.01, 1.0))
+def test_iterates_decrease_monotonically_and_stay_above_nearest(d, rth, rmin):
+    r = list(radius_iterates(d, rmin, 4.0, rth))
+    assert all(b <= a + 1e-12 for a, b in zip(r, r[1:], strict=False))
+    assert all(x >= d.min() - 1e-12 for x in r)
+    assert rmin <= cell_radius(d, rmin, 4.0, rth) <= 4.0
+
+
+@settings(max_examples=200)
+@given(arrays(np.float64, M, elements=st.floats(0.01, 4.0)))
+def test_rth_zero_converges_to_nearest_obstacle(d):
+    assert cell_radius(d, 1e-3, 4.0, 0.0) == pytest.approx(d.min(), abs=1e-8)
+
+
+@settings(max_examples=200)
+@given(free_dist, st.floats(0.0, 0.5))
+def test_radius_satisfies_the_depth_condition(d, rth):
+    r = cell_radius(d, 1e-3, 4.0, rth)
+    if r > 1e-3:
+        assert np.mean(np.maximum(r - d, 0)) <= rth + 1e-9
+
+
+@st.composite
+def star_cells(draw):
+    m = draw(st.sampled_from([8, 30, 100, 360]))
+    f = draw(arrays(np.float64, m, elements=st.floats(0.05, 3.0)))
+    cx, cy = draw(st.floats(-5, 5)), draw(st.floats(-5, 5))
+    return Cell(np.array([cx, cy]), float(f.max()), f)
+
+
+@settings(max_examples=150, deadline=None)
+@given(star_cells(), arrays(np.float64, (200, 2), elements=st.floats(-1.0, 1.0)))
+def test_contains_agrees_with_shapely(cell, unit):
+    pts = cell.center + unit * 3.2
+    poly = cell.to_shapely()
+    assume(poly.is_valid)
+    inside = cell.contains(pts)
+    ref = shapely.contains_xy(poly, pts[:, 0], pts[:, 1])
+    far = shapely.distance(poly.boundary, shapely.points(pts)) > 1e-9
+    assert np.array_equal(inside[far], ref[far])
+
+
+def test_extent_at_vertices_and_between():
+    f = np.array([1.0, 2.0, 1.0, 2.0])
+    cell = Cell(np.zeros(2), 2.0, f)
+    assert cell.extent(np.array([0.0, np.pi / 2]))  == pytest.approx([1.0, 2.0])
+    # chord from (1, 0) to (0, 2) meets the 45-degree ray at x = y = 2/3
+    assert cell.extent(np.array([np.pi / 4]))[0] == pytest.approx(np.hypot(2 / 3, 2 / 3))
+    assert cell.to_shapely().area == pytest.approx(4 * 0.5 * 1 * 2)

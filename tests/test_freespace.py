@@ -1,0 +1,104 @@
+"""Scan -> C-space free distance: analytic cases and soundness against exact geometry."""
+
+import numpy as np
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vrmap.freespace import free_distance
+from vrmap.params import CLEARANCE
+from vrmap.planar import PlanarBase
+from vrmap.scan import Scan
+
+RHO, M, RMAX = 0.24, 1000, 4.0
+ROOM = (0.0, 0.0, 40.0, 40.0)
+
+
+def d_at(x, y, obstacles=(), bounds=ROOM, **kw):
+    base = PlanarBase(list(obstacles), bounds, (x, y), **kw)
+    return free_distance(base.scan(), np.array([x, y]), RHO, M, RMAX)
+
+
+def test_free_distance_to_a_wall_is_distance_minus_rho():
+    for dist in (0.5, 1.0, 2.5):
+        d = d_at(20.0, dist)
+        assert abs(d[750] - (dist - RHO)) < 1e-4  # theta = 270 deg, straight at the wall
+        # slanted toward the wall at phi from the normal: (dist - rho) / cos(phi), less at
+        # most the range change over two beams (the region between beams is cut to the
+        # nearer one), 2 * dtheta * r * tan(phi)
+        for phi_deg in (20, 40):
+            k = 750 + int(phi_deg / 0.36)
+            phi = np.deg2rad(k * 0.36 - 270)
+            expected = min(RMAX, (dist - RHO) / np.cos(phi))
+            slack = 2 * np.deg2rad(0.36) * dist / np.cos(phi) * np.tan(phi)
+            assert expected - slack <= d[k] <= expected + 1e-4
+
+
+def test_no_obstacle_in_range_stops_rho_short_of_max_range():
+    # unseen space beyond the 4 m range is not free: D = 4 - rho, give or take the scanners'
+    # 0.12 m offset from the centre
+    d = d_at(20.0, 20.0)
+    assert np.all(d >= 4.0 - 0.12 - RHO - 1e-4) and np.all(d <= 4.0 + 0.12 - RHO + 1e-4)
+    assert np.all(d < RMAX)
+
+
+def test_free_distance_never_exceeds_rmax_or_goes_negative():
+    d = d_at(0.3, 0.3)
+    assert d.min() >= 0 and d.max() <= RMAX
+
+
+def scan_with(ranges_fn):
+    base = PlanarBase([], ROOM, (20.0, 20.0))
+    s = base.scan()
+    ranges, hits = ranges_fn(s.ranges.copy(), s.hits.copy())
+    return Scan(s.origins, s.angles, ranges, hits, s.sensor, s.max_range)
+
+
+def test_invalid_beams_are_blocked_not_free():
+    # front scanner beams 300..360 (about -12..+10 deg) return garbage: NaN, inf, negative
+    def spoil(r, h):
+        r[300:320], r[320:340], r[340:360] = np.nan, np.inf, -1.0
+        h[300:360] = True
+        return r, h
+
+    s = scan_with(spoil)
+    d = free_distance(s, np.array([20.0, 20.0]), RHO, M, RMAX)
+    assert d[0] < 0.5  # straight ahead: not observed, so not free
+    assert d[500] > 3.7  # behind: the back scanner saw open space
+
+
+def test_a_single_dropout_does_not_block():
+    def one_nan(r, h):
+        r[333] = np.nan
+        return r, h
+
+    d = free_distance(scan_with(one_nan), np.array([20.0, 20.0]), RHO, M, RMAX)
+    assert np.all(d > 3.6)
+
+
+def test_unseen_space_behind_an_obstacle_is_not_free():
+    box = shapely.box(21.0, 19.8, 21.2, 20.2)  # thin post 1 m ahead
+    d = d_at(20.0, 20.0, [box])
+    assert d[0] <= 1.0 - RHO + 1e-4
+    # just past the post's edge, the shadow behind it is unknown: the disk may not enter
+    k = int(np.rad2deg(np.arctan2(0.35, 1.5)) / 0.36)
+    assert d[k] < 1.6
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(st.floats(1.0, 7.0), st.floats(1.0, 7.0), st.floats(0.1, 1.5),
+                          st.floats(0.1, 1.5)), min_size=1, max_size=6),
+       st.floats(0.5, 7.5), st.floats(0.5, 7.5))
+def test_swept_disk_stays_clear_of_obstacles(boxes, x, y):
+    """Soundness: the robot's body (rho less the clearance) swept along any direction up to
+    D never touches an obstacle. The clearance absorbs the beam sampling: a convex corner
+    between two beams 0.36 degrees apart goes unseen by up to 2.5 cm at 4 m."""
+    obstacles = [shapely.box(bx, by, bx + w, by + h) for bx, by, w, h in boxes]
+    world = shapely.union_all(obstacles + [shapely.box(*(0, 0, 8, 8)).exterior])
+    if world.distance(shapely.Point(x, y)) <= RHO:
+        return
+    d = d_at(x, y, obstacles, bounds=(0, 0, 8, 8))
+    th = np.arange(M) * 2 * np.pi / M
+    ends = np.column_stack((x + d * np.cos(th), y + d * np.sin(th)))
+    swept = shapely.linestrings(np.stack((np.tile([x, y], (M, 1)), ends), axis=1))
+    assert shapely.distance(world, swept).min() >= RHO - CLEARANCE
