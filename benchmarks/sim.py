@@ -1,0 +1,154 @@
+"""Simulator figures: twist tracking, a 2 m move, physics real-time factor, scan time.
+
+Run: python -m benchmarks.sim   (prints; not a test)
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from types import SimpleNamespace
+
+import numpy as np
+
+from robot.bases import DirectWheels, PhysicsBase
+from robot.kinematics import OmniKinematics, world_to_body
+from robot.lidar import Lidar
+from robot.sim import DT, Simulator
+from robot.world import load_world
+
+SCAN_WORLDS = [
+    ("lab", {}),
+    ("/work/shared/maps/depot.yaml", {}),
+    ("/work/shared/maps/movingai/maze512-16-0.map", {"cell_size": 0.1}),
+]
+LAB_TOUR = [
+    (1.8, 1.85),
+    (1.8, 0.6),
+    (3.0, 0.6),
+    (5.2, 0.6),
+    (5.55, 1.85),
+    (5.2, 0.6),
+    (1.8, 0.6),
+    (0.45, 1.85),
+]
+"""Free straight legs through the lab world (m, map)."""
+
+
+def tracking() -> None:
+    """Relative error of the body twist averaged over 3 s after 1 s of spin-up."""
+    floor = SimpleNamespace(
+        name="floor", bounds=(0, 0, 12, 12), obstacles=[], grid=None, start=(6.0, 6.0)
+    )
+    for twist in ([0.3, 0, 0], [0, 0.3, 0], [0, 0, 1.0], [0.2, -0.15, 0.5]):
+        with Simulator(floor) as sim:
+            DirectWheels.for_sim(sim).command(OmniKinematics(sim.geometry).inverse(twist))
+            for _ in range(240):
+                sim.step()
+            got = []
+            for _ in range(720):
+                sim.step()
+                got.append(world_to_body(sim.twist(), sim.pose()[2]))
+            mean = np.mean(got, axis=0)
+            err = np.linalg.norm(mean - twist) / np.linalg.norm(twist)
+            print(
+                f"  twist {twist}: achieved {np.round(mean, 5).tolist()}, error {100 * err:.3f} %"
+            )
+    with Simulator(floor) as sim:
+        result = PhysicsBase(sim, Lidar(sim), DirectWheels.for_sim(sim)).move_to(8.0, 6.0)
+        x, y, yaw = result.pose
+        print(
+            f"  2 m move: {result.status}, end error {1000 * math.hypot(x - 8, y - 6):.2f} mm, "
+            f"yaw {yaw:+.5f} rad, travelled {result.travelled_m:.4f} m, {sim.time:.2f} s simulated"
+        )
+
+
+def real_time_factor() -> None:
+    """Simulated over wall time while PhysicsBase drives a tour of the lab (no scans)."""
+    with Simulator(load_world("lab")) as sim:
+        base = PhysicsBase(sim, Lidar(sim), DirectWheels.for_sim(sim))
+        t0, s0 = time.perf_counter(), sim.time
+        worst = 0.0
+        for x, y in LAB_TOUR:
+            result = base.move_to(x, y)
+            worst = max(worst, math.hypot(result.pose[0] - x, result.pose[1] - y))
+        wall, simulated = time.perf_counter() - t0, sim.time - s0
+    print(
+        f"  lab tour: {simulated:.1f} s simulated in {wall:.2f} s wall: real-time factor "
+        f"{simulated / wall:.1f}x ({1e6 * wall * DT / simulated:.0f} us per tick incl. control); "
+        f"worst arrival error {1000 * worst:.2f} mm"
+    )
+
+
+def free_points(world, clearance: float, count: int, rng: np.random.Generator) -> np.ndarray:
+    """Random (x, y) at least `clearance` m from every occupied cell or obstacle and wall."""
+    if world.grid is None:
+        import shapely
+
+        xmin, ymin, xmax, ymax = world.bounds
+        blocked = shapely.union_all(world.obstacles).buffer(clearance) if world.obstacles else None
+        out = []
+        while len(out) < count:
+            pt = rng.uniform(
+                (xmin + clearance, ymin + clearance), (xmax - clearance, ymax - clearance)
+            )
+            if blocked is None or not blocked.contains(shapely.Point(pt)):
+                out.append(pt)
+        return np.array(out)
+    g = world.grid
+    occ = np.asarray(g.occupied, dtype=bool)
+    k = math.ceil(clearance / g.resolution)
+    padded = np.pad(occ, k, constant_values=True).astype(np.int32)
+    window = padded.cumsum(0).cumsum(1)
+    window = np.pad(window, ((1, 0), (1, 0)))
+    n = 2 * k + 1
+    count_occ = window[n:, n:] - window[:-n, n:] - window[n:, :-n] + window[:-n, :-n]
+    cells = np.argwhere(count_occ == 0)
+    pick = cells[rng.choice(len(cells), count)]
+    return np.column_stack(
+        (
+            g.origin[0] + (pick[:, 1] + 0.5) * g.resolution,
+            g.origin[1] + (pick[:, 0] + 0.5) * g.resolution,
+        )
+    )
+
+
+def scan_times(scans: int = 200, poses: int = 20) -> None:
+    """Median time of Lidar.scan() over `scans` scans at `poses` random free poses."""
+    rng = np.random.default_rng(0)
+    for spec, kwargs in SCAN_WORLDS:
+        world = load_world(spec, **kwargs)
+        points = free_points(world, 0.3, poses, rng)
+        t0 = time.perf_counter()
+        sim = Simulator(world, start=tuple(points[0]))
+        build = time.perf_counter() - t0
+        lidar = Lidar(sim)
+        times, hits = [], 0
+        for i in range(scans):
+            x, y = points[i % poses]
+            sim.set_pose(x, y, rng.uniform(-math.pi, math.pi))
+            t = time.perf_counter()
+            scan = lidar.scan()
+            times.append(time.perf_counter() - t)
+            hits += int(np.sum(scan.hits & scan.valid()))
+        sim.close()
+        print(
+            f"  {world.name}: build {1000 * build:.0f} ms; scan of {len(scan)} beams median "
+            f"{1000 * statistics.median(times):.2f} ms, "
+            f"p90 {1000 * np.percentile(times, 90):.2f} ms; "
+            f"{100 * hits / (scans * len(scan)):.0f} % of beams hit"
+        )
+
+
+def main() -> None:
+    print("twist tracking (physics, open floor):")
+    tracking()
+    print("physics real-time factor (headless):")
+    real_time_factor()
+    print("scan time:")
+    scan_times()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,206 @@
+"""Simulated bases for the navigator (vrmap.base.Base): teleporting, or driven by wheel commands."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pybullet as p
+
+from robot.kinematics import OmniKinematics, saturate
+from robot.lidar import Lidar
+from robot.sim import Simulator
+from robot.trajectory import Tracker, Trapezoid
+from robot.wheels import Motor, Wheels
+from vrmap.base import MoveResult
+from vrmap.scan import Scan
+
+
+class JointMotor:
+    """robot.wheels.Motor for one PyBullet wheel joint, in velocity control."""
+
+    def __init__(self, sim: Simulator, joint: int) -> None:
+        self.sim = sim
+        self.joint = joint
+
+    def set_velocity(self, rad_s: float, max_torque: float) -> None:
+        """Drive the joint at rad_s (rad/s) with at most max_torque (N m)."""
+        p.setJointMotorControl2(
+            self.sim.robot,
+            self.joint,
+            p.VELOCITY_CONTROL,
+            targetVelocity=rad_s,
+            force=max_torque,
+            physicsClientId=self.sim.client,
+        )
+
+    def position(self) -> float:
+        """Joint angle, rad; PyBullet accumulates continuous joints, so it is already unwrapped."""
+        return p.getJointState(self.sim.robot, self.joint, physicsClientId=self.sim.client)[0]
+
+    def velocity(self) -> float:
+        """Joint angular velocity, rad/s."""
+        return p.getJointState(self.sim.robot, self.joint, physicsClientId=self.sim.client)[1]
+
+
+class DirectWheels:
+    """robot.wheels.Wheels that writes setpoints straight to the motors; it never faults."""
+
+    def __init__(self, motors: Sequence[Motor], max_torque: float) -> None:
+        self.motors = list(motors)
+        self.max_torque = max_torque
+
+    @classmethod
+    def for_sim(cls, sim: Simulator) -> DirectWheels:
+        """One JointMotor per wheel joint of `sim`, at the URDF's torque limit."""
+        return cls([JointMotor(sim, j) for j in sim.wheel_joints], sim.geometry.max_torque)
+
+    def command(self, speeds: np.ndarray) -> None:
+        for motor, speed in zip(self.motors, speeds, strict=True):
+            motor.set_velocity(float(speed), self.max_torque)
+
+    def measured(self) -> tuple[np.ndarray, np.ndarray]:
+        return (
+            np.array([m.position() for m in self.motors]),
+            np.array([m.velocity() for m in self.motors]),
+        )
+
+    def step(self, now: float) -> None:
+        """Nothing to service: the joint motors act inside the physics step."""
+
+    def fault(self) -> str | None:
+        return None
+
+    def stop(self) -> None:
+        """Brake to zero speed (a joint has no separate idle state)."""
+        self.command(np.zeros(len(self.motors)))
+
+
+class KinematicBase:
+    """Places the robot at each target (no physics, no wheels); scans with PyBullet rays.
+
+    Its clock advances by the trapezoid duration of each move (v_max m/s, a_max m/s^2).
+    """
+
+    def __init__(
+        self, sim: Simulator, lidar: Lidar, v_max: float = 0.5, a_max: float = 0.5
+    ) -> None:
+        self.sim = sim
+        self.lidar = lidar
+        self.v_max = v_max
+        self.a_max = a_max
+        self._clock = 0.0
+
+    def pose(self) -> tuple[float, float, float]:
+        return self.sim.pose()
+
+    def scan(self) -> Scan:
+        return self.lidar.scan()
+
+    def move_to(self, x: float, y: float) -> MoveResult:
+        x0, y0, yaw = self.sim.pose()
+        distance = math.hypot(x - x0, y - y0)
+        self.sim.set_pose(x, y, yaw)
+        self._clock += Trapezoid(distance, self.v_max, self.a_max).duration
+        return MoveResult("arrived", self.sim.pose(), distance)
+
+    def stop(self) -> None:
+        """Nothing moves between calls."""
+
+    def sim_time(self) -> float:
+        return self._clock
+
+
+class PhysicsBase:
+    """Drives the simulated robot only through wheel velocity commands (robot.wheels.Wheels).
+
+    A move follows a trapezoid (v_max m/s, a_max m/s^2) with the Tracker (gains kp, k_yaw
+    1/s) at control_hz on the simulated clock, holding the heading the base had when it
+    was created; it then settles until within settle_m of the target and slower than
+    settle_speed m/s. Result: "arrived" if within tolerance_m, "fault" as soon as the
+    wheels report one (they are stopped), "stopped" if not arrived within the profile's
+    duration + timeout_s. The wheels are serviced every physics tick.
+    """
+
+    def __init__(
+        self,
+        sim: Simulator,
+        lidar: Lidar,
+        wheels: Wheels,
+        control_hz: float = 100.0,
+        v_max: float = 0.5,
+        a_max: float = 0.5,
+        kp: float = 3.0,
+        k_yaw: float = 3.0,
+        tolerance_m: float = 0.02,
+        settle_m: float = 0.003,
+        settle_speed: float = 0.005,
+        timeout_s: float = 5.0,
+    ) -> None:
+        self.sim = sim
+        self.lidar = lidar
+        self.wheels = wheels
+        self.kinematics = OmniKinematics(sim.geometry)
+        self.period = 1.0 / control_hz
+        self.v_max, self.a_max, self.kp, self.k_yaw = v_max, a_max, kp, k_yaw
+        self.tolerance_m = tolerance_m
+        self.settle_m = settle_m
+        self.settle_speed = settle_speed
+        self.timeout_s = timeout_s
+        self.yaw = sim.pose()[2]
+        self._t0 = sim.time
+
+    def pose(self) -> tuple[float, float, float]:
+        return self.sim.pose()
+
+    def scan(self) -> Scan:
+        return self.lidar.scan()
+
+    def sim_time(self) -> float:
+        return self.sim.time - self._t0
+
+    def _tick(self) -> None:
+        self.wheels.step(self.sim.time)
+        self.sim.step()
+
+    def move_to(self, x: float, y: float) -> MoveResult:
+        start = self.sim.pose()
+        tracker = Tracker(start[:2], (x, y), self.yaw, self.v_max, self.a_max, self.kp, self.k_yaw)
+        t0 = self.sim.time
+        deadline = tracker.profile.duration + self.timeout_s
+        last, travelled = np.array(start[:2]), 0.0
+        next_control = t0
+        while True:
+            if self.sim.time + 1e-9 >= next_control:
+                next_control += self.period
+                fault = self.wheels.fault()
+                pose = self.sim.pose()
+                travelled += float(np.hypot(*(np.array(pose[:2]) - last)))
+                last = np.array(pose[:2])
+                if fault is not None:
+                    self.wheels.stop()
+                    return MoveResult("fault", pose, travelled, fault)
+                t = self.sim.time - t0
+                error = math.hypot(x - pose[0], y - pose[1])
+                if t >= tracker.profile.duration and self._settled(error):
+                    self.wheels.command(np.zeros(len(self.kinematics.geometry.joints)))
+                    return MoveResult("arrived", pose, travelled)
+                if t >= deadline:
+                    self.wheels.command(np.zeros(len(self.kinematics.geometry.joints)))
+                    status = "arrived" if error <= self.tolerance_m else "stopped"
+                    return MoveResult(status, pose, travelled, f"timeout {error:.3f} m from target")
+                speeds = self.kinematics.inverse(tracker.body_twist(t, pose))
+                self.wheels.command(saturate(speeds, self.kinematics.geometry.max_speed))
+            self._tick()
+
+    def _settled(self, error: float) -> bool:
+        vx, vy, wz = self.sim.twist()
+        return error <= self.settle_m and math.hypot(vx, vy) <= self.settle_speed and abs(wz) < 0.02
+
+    def stop(self) -> None:
+        """Command zero wheel speed and let the base come to rest (at most 1 s)."""
+        self.wheels.command(np.zeros(len(self.kinematics.geometry.joints)))
+        end = self.sim.time + 1.0
+        while self.sim.time < end and math.hypot(*self.sim.twist()[:2]) > self.settle_speed:
+            self._tick()

@@ -1,0 +1,352 @@
+"""PyBullet simulation of a world and the omni robot: static scene, robot body, simulated clock.
+
+Frames: `map` is PyBullet's world frame (z up, floor at z = 0). Poses are (x, y, yaw)
+of the URDF's `base_link` frame in map, m and rad. Time is simulated: one `step()` is
+one physics tick of `DT` s; nothing here reads the wall clock.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+import shapely
+
+from robot.kinematics import URDF_PATH, WheelGeometry
+
+DT = 1.0 / 240.0
+"""Physics tick, s."""
+GRAVITY = -9.81
+"""m/s^2 along map z."""
+WALL_HEIGHT = 1.0
+"""Height of walls and extruded obstacles, m."""
+WALL_THICKNESS = 0.1
+"""Thickness of the walls built just outside world.bounds, m."""
+WHEEL_FRICTION = 1.0
+"""Coulomb friction of the wheel spheres and the floor."""
+
+
+def _box_mesh(boxes: np.ndarray, height: float) -> tuple[np.ndarray, np.ndarray]:
+    """Closed triangle meshes of boxes (k, 4) = (xmin, ymin, xmax, ymax) m, z in [0, height]."""
+    x0, y0, x1, y1 = boxes.T
+    corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    verts = np.stack(
+        [
+            np.column_stack((cx, cy, np.full_like(cx, z)))
+            for z in (0.0, height)
+            for cx, cy in corners
+        ],
+        axis=1,
+    )  # (k, 8, 3): bottom 0-3 counter-clockwise, top 4-7
+    faces = np.array(
+        [
+            [0, 2, 1],
+            [0, 3, 2],
+            [4, 5, 6],
+            [4, 6, 7],
+            [0, 1, 5],
+            [0, 5, 4],
+            [1, 2, 6],
+            [1, 6, 5],
+            [2, 3, 7],
+            [2, 7, 6],
+            [3, 0, 4],
+            [3, 4, 7],
+        ]
+    )
+    tris = faces[None, :, :] + 8 * np.arange(len(boxes))[:, None, None]
+    return verts.reshape(-1, 3), tris.reshape(-1, 3)
+
+
+def _layers(xy: np.ndarray, height: float) -> np.ndarray:
+    """Points (n, 2) at z = 0 followed by the same points at z = height: (2n, 3)."""
+    n = len(xy)
+    return np.vstack(
+        (np.column_stack((xy, np.zeros(n))), np.column_stack((xy, np.full(n, height))))
+    )
+
+
+def _prism_mesh(polygon: shapely.Polygon, height: float) -> tuple[np.ndarray, np.ndarray]:
+    """Triangle mesh of a polygon (holes allowed) extruded from z = 0 to z = height."""
+    verts, tris, base = [], [], 0
+    for ring in (polygon.exterior, *polygon.interiors):
+        xy = np.asarray(ring.coords)[:-1]
+        n = len(xy)
+        i = np.arange(n)
+        j = (i + 1) % n
+        verts.append(_layers(xy, height))
+        tris.append(
+            base + np.vstack((np.column_stack((i, j, n + j)), np.column_stack((i, n + j, n + i))))
+        )
+        base += 2 * n
+    for tri in shapely.get_parts(shapely.constrained_delaunay_triangles(polygon)):
+        verts.append(_layers(np.asarray(tri.exterior.coords)[:3], height))
+        tris.append(base + np.array([[0, 2, 1], [3, 4, 5]]))  # bottom and top caps
+        base += 6
+    return np.vstack(verts), np.vstack(tris)
+
+
+def grid_rectangles(occupied: np.ndarray) -> np.ndarray:
+    """Cover the True cells of a 2-D grid by disjoint rectangles: row runs, merged vertically.
+
+    Returns (k, 4) int rows (row0, col0, row1, col1), half-open cell index ranges.
+    """
+    rows = occupied.shape[0]
+    padded = np.zeros((rows + 1, occupied.shape[1] + 2), dtype=np.int8)
+    padded[:rows, 1:-1] = occupied
+    edges = np.diff(padded, axis=1)
+    open_runs: dict[tuple[int, int], int] = {}
+    out = []
+    for r in range(rows + 1):
+        runs = set(zip(np.flatnonzero(edges[r] == 1), np.flatnonzero(edges[r] == -1), strict=True))
+        for run in [run for run in open_runs if run not in runs]:
+            out.append((open_runs.pop(run), run[0], r, run[1]))
+        for run in runs:
+            open_runs.setdefault(run, r)
+    return np.array(out, dtype=int).reshape(-1, 4)
+
+
+def scene_mesh(world) -> tuple[np.ndarray, np.ndarray]:
+    """One triangle mesh (vertices (n, 3) m, triangles (k, 3)) of the walls and obstacles.
+
+    Walls are boxes just outside world.bounds. Grid worlds contribute their occupied cells
+    as merged rectangles; other worlds their obstacle polygons, extruded WALL_HEIGHT high.
+    """
+    xmin, ymin, xmax, ymax = world.bounds
+    w = WALL_THICKNESS
+    boxes = [
+        (xmin - w, ymin - w, xmax + w, ymin),
+        (xmin - w, ymax, xmax + w, ymax + w),
+        (xmin - w, ymin, xmin, ymax),
+        (xmax, ymin, xmax + w, ymax),
+    ]
+    if world.grid is not None:
+        res, (x0, y0) = world.grid.resolution, world.grid.origin
+        cells = grid_rectangles(np.asarray(world.grid.occupied, dtype=bool))
+        boxes.extend(
+            zip(
+                x0 + res * cells[:, 1],
+                y0 + res * cells[:, 0],
+                x0 + res * cells[:, 3],
+                y0 + res * cells[:, 2],
+                strict=True,
+            )
+        )
+        polygons = []
+    else:
+        polygons = list(world.obstacles)
+    parts = [_box_mesh(np.array(boxes, dtype=float), WALL_HEIGHT)]
+    for polygon in polygons:
+        parts.extend(_prism_mesh(part, WALL_HEIGHT) for part in shapely.get_parts(polygon))
+    verts, tris, offset = [], [], 0
+    for v, t in parts:
+        verts.append(v)
+        tris.append(t + offset)
+        offset += len(v)
+    return np.vstack(verts), np.vstack(tris)
+
+
+class Simulator:
+    """A world and the omni robot in one PyBullet client (DIRECT unless gui=True).
+
+    Several simulators coexist: every call names this one's physicsClientId. Range sensors
+    cast rays in `ray_client`, a second DIRECT client that holds only the static scene: the
+    robot cannot see itself, and rays are cheaper there (measured on `lab`, 1334 rays: 0.8 ms
+    vs 2.2 ms with the robot in the client and excluded by collisionFilterMask, because
+    rays starting inside the robot's bounding box still pay for its narrow phase).
+    The robot stands at `start` (default world.start) with yaw 0. `rng` is the seeded
+    numpy Generator that sensor models draw their noise from.
+    """
+
+    def __init__(
+        self,
+        world,
+        gui: bool = False,
+        seed: int = 0,
+        urdf: Path | str = URDF_PATH,
+        start: tuple[float, float] | None = None,
+    ) -> None:
+        self.world = world
+        self.start = start if start is not None else world.start
+        """Where the robot is placed, (x, y) in map, m: `start`, else world.start."""
+        if self.start is None:
+            raise ValueError(f"world {world.name!r} has no start; pass start=(x, y)")
+        self.gui = gui
+        self.rng = np.random.default_rng(seed)
+        self.client = p.connect(p.GUI if gui else p.DIRECT)
+        self.ray_client = p.connect(p.DIRECT)
+        self._ticks = 0
+        self._debug_items: list[int] = []
+        cid = self.client
+        if gui:
+            p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 0, physicsClientId=cid)
+        p.setGravity(0, 0, GRAVITY, physicsClientId=cid)
+        # Cone friction (PyBullet's default) combined with anisotropic friction lets a wheel whose
+        # drive direction lies along a world axis slip while it pushes (measured: 0.1 rad of yaw
+        # in a 0.5 m/s^2 sideways start); the two-direction pyramid model does not.
+        p.setPhysicsEngineParameter(fixedTimeStep=DT, enableConeFriction=0, physicsClientId=cid)
+        self._build_scene()
+        self.geometry = WheelGeometry.from_urdf(urdf)
+        self.robot = self._load_robot(urdf)
+        if gui:
+            p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 1, physicsClientId=cid)
+        p.stepSimulation(physicsClientId=self.ray_client)  # bodies are invisible to rays until then
+        self.step()
+
+    @property
+    def time(self) -> float:
+        """Simulated seconds since the simulator was built (after its first tick)."""
+        return self._ticks * DT
+
+    def _build_scene(self) -> None:
+        """Floor and walls in the physics client, walls alone in the ray client."""
+        cid = self.client
+        floor = p.createMultiBody(
+            0, p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid), physicsClientId=cid
+        )
+        p.changeDynamics(floor, -1, lateralFriction=WHEEL_FRICTION, physicsClientId=cid)
+        verts, tris = scene_mesh(self.world)
+        vertices, indices = verts.tolist(), tris.ravel().tolist()
+        for client in (cid, self.ray_client):
+            shape = p.createCollisionShape(
+                p.GEOM_MESH,
+                vertices=vertices,
+                indices=indices,
+                flags=p.GEOM_FORCE_CONCAVE_TRIMESH,
+                physicsClientId=client,
+            )
+            visual = -1
+            if self.gui and client == cid:
+                visual = p.createVisualShape(
+                    p.GEOM_MESH,
+                    vertices=vertices,
+                    indices=indices,
+                    rgbaColor=[0.55, 0.5, 0.45, 1],
+                    physicsClientId=cid,
+                )
+            p.createMultiBody(0, shape, visual, physicsClientId=client)
+
+    def _load_robot(self, urdf: Path | str) -> int:
+        cid = self.client
+        x, y = self.start
+        body = p.loadURDF(
+            str(urdf),
+            [x, y, self.geometry.radius],
+            flags=p.URDF_USE_INERTIA_FROM_FILE,
+            physicsClientId=cid,
+        )
+        self.links = {
+            p.getJointInfo(body, j, physicsClientId=cid)[12].decode(): j
+            for j in range(p.getNumJoints(body, physicsClientId=cid))
+        }
+        joints = {
+            p.getJointInfo(body, j, physicsClientId=cid)[1].decode(): j
+            for j in range(p.getNumJoints(body, physicsClientId=cid))
+        }
+        self.wheel_joints = tuple(joints[name] for name in self.geometry.joints)
+        """PyBullet joint indices of the wheels, in the URDF's wheel order."""
+        for link in (-1, *self.links.values()):
+            p.changeDynamics(body, link, linearDamping=0, angularDamping=0, physicsClientId=cid)
+        for joint in self.wheel_joints:
+            # Rollers: no friction along the wheel axis, which is the inertial frame's z (URDF).
+            p.changeDynamics(
+                body,
+                joint,
+                lateralFriction=WHEEL_FRICTION,
+                anisotropicFriction=[1, 1, 0],
+                physicsClientId=cid,
+            )
+            p.setJointMotorControl2(
+                body,
+                joint,
+                p.VELOCITY_CONTROL,
+                targetVelocity=0,
+                force=self.geometry.max_torque,
+                physicsClientId=cid,
+            )
+        inertial = p.getDynamicsInfo(body, -1, physicsClientId=cid)[3:5]
+        self._inertial = inertial
+        self._inertial_inv = p.invertTransform(*inertial)
+        return body
+
+    def step(self) -> None:
+        """Advance the physics by one tick of DT s."""
+        p.stepSimulation(physicsClientId=self.client)
+        self._ticks += 1
+
+    def _link_pose(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        com = p.getBasePositionAndOrientation(self.robot, physicsClientId=self.client)
+        return p.multiplyTransforms(*com, *self._inertial_inv)
+
+    def pose(self) -> tuple[float, float, float]:
+        """(x m, y m, yaw rad) of base_link in map."""
+        (x, y, _), (qx, qy, qz, qw) = self._link_pose()
+        return x, y, math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+
+    def twist(self) -> np.ndarray:
+        """(vx m/s, vy m/s, wz rad/s) of base_link's origin in map."""
+        com = p.getBasePositionAndOrientation(self.robot, physicsClientId=self.client)[0]
+        v, w = p.getBaseVelocity(self.robot, physicsClientId=self.client)
+        lever = np.subtract(self._link_pose()[0], com)
+        vx, vy, _ = np.add(v, np.cross(w, lever))
+        return np.array([vx, vy, w[2]])
+
+    def set_pose(self, x: float, y: float, yaw: float) -> None:
+        """Teleport base_link to (x, y, yaw), standing on its wheels, at rest.
+
+        Only for a kinematic base and for resets between trials: it bypasses the physics.
+        """
+        cid = self.client
+        link = ([x, y, self.geometry.radius], p.getQuaternionFromEuler([0, 0, yaw]))
+        com = p.multiplyTransforms(*link, *self._inertial)
+        p.resetBasePositionAndOrientation(self.robot, *com, physicsClientId=cid)
+        p.resetBaseVelocity(self.robot, [0, 0, 0], [0, 0, 0], physicsClientId=cid)
+        for joint in self.wheel_joints:
+            angle = p.getJointState(self.robot, joint, physicsClientId=cid)[0]
+            p.resetJointState(self.robot, joint, angle, 0.0, physicsClientId=cid)
+
+    def draw_graph(
+        self,
+        nodes: Mapping[int, Sequence[float]] | Sequence[Sequence[float]],
+        links: Iterable[tuple[int, int]],
+        z: float = 0.05,
+    ) -> None:
+        """Show a graph map in the GUI: node (x, y) by key or index, links as pairs of keys.
+
+        Replaces the previous drawing. Does nothing without a GUI.
+        """
+        if not self.gui:
+            return
+        cid = self.client
+        for item in self._debug_items:
+            p.removeUserDebugItem(item, physicsClientId=cid)
+        self._debug_items = []
+        keyed = nodes if isinstance(nodes, Mapping) else dict(enumerate(nodes))
+        for a, b in links:
+            (xa, ya), (xb, yb) = keyed[a][:2], keyed[b][:2]
+            self._debug_items.append(
+                p.addUserDebugLine(
+                    [xa, ya, z], [xb, yb, z], [0.1, 0.3, 0.9], 2, physicsClientId=cid
+                )
+            )
+        for x, y in (node[:2] for node in keyed.values()):
+            self._debug_items.append(
+                p.addUserDebugLine(
+                    [x, y, z], [x, y, z + 0.3], [0.9, 0.2, 0.1], 3, physicsClientId=cid
+                )
+            )
+
+    def close(self) -> None:
+        """Disconnect this simulator's PyBullet clients."""
+        for client in (self.client, self.ray_client):
+            if p.isConnected(client):
+                p.disconnect(physicsClientId=client)
+
+    def __enter__(self) -> Simulator:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
