@@ -1,0 +1,303 @@
+"""The ODrive CAN Simple (firmware 0.6) messages this project uses, defined once.
+
+`MESSAGES` is the single table: command id, name, direction, length and every field
+(bit offset, width, type, unit). The DBC file shipped beside this module is generated
+from it (`python -m firmware_proto.messages --write-dbc`) and all encoding and decoding
+goes through that DBC via cantools, so the table, the DBC and the wire cannot disagree.
+
+Ids are 11-bit standard CAN ids: ``node_id << 5 | cmd_id``. Byte order is little-endian,
+floats are IEEE-754 float32. A `Get_*` message is requested with an RTR frame of the
+same id; see `firmware_proto/README.md` for the full wire description.
+"""
+
+from __future__ import annotations
+
+import argparse
+import enum
+import functools
+from dataclasses import dataclass
+from pathlib import Path
+
+import cantools
+
+DBC_PATH = Path(__file__).with_name("odrive_cansimple.dbc")
+NODE_COUNT = 8
+"""Node ids 0..NODE_COUNT-1 are in the DBC (the protocol allows 0..63)."""
+CMD_BITS = 5
+CMD_MASK = (1 << CMD_BITS) - 1
+MAX_NODE_ID = 0x3F
+
+
+class AxisState(enum.IntEnum):
+    """ODrive.Axis.AxisState (the states this project uses, plus UNDEFINED)."""
+
+    UNDEFINED = 0
+    IDLE = 1
+    CLOSED_LOOP_CONTROL = 8
+
+
+class ControlMode(enum.IntEnum):
+    """ODrive.Controller.ControlMode."""
+
+    VOLTAGE_CONTROL = 0
+    TORQUE_CONTROL = 1
+    VELOCITY_CONTROL = 2
+    POSITION_CONTROL = 3
+
+
+class InputMode(enum.IntEnum):
+    """ODrive.Controller.InputMode (the velocity-control ones)."""
+
+    INACTIVE = 0
+    PASSTHROUGH = 1
+    VEL_RAMP = 2
+
+
+class ProcedureResult(enum.IntEnum):
+    """ODrive.ProcedureResult (0.6), the values the emulated controller can report."""
+
+    SUCCESS = 0
+    BUSY = 1
+    CANCELLED = 2
+    DISARMED = 3
+    NO_RESPONSE = 4
+    INVALID_STATE = 13
+
+
+class ODriveError(enum.IntFlag):
+    """ODrive.Error bit flags of firmware 0.6 (Heartbeat axis_error, Get_Error fields).
+
+    Firmware 0.5 used a different AxisError table (watchdog 0x800, estop 0x4000);
+    0.6 moved to these values.
+    """
+
+    NONE = 0
+    INITIALIZING = 0x1
+    SYSTEM_LEVEL = 0x2
+    TIMING_ERROR = 0x4
+    MISSING_ESTIMATE = 0x8
+    BAD_CONFIG = 0x10
+    DRV_FAULT = 0x20
+    MISSING_INPUT = 0x40
+    DC_BUS_OVER_VOLTAGE = 0x100
+    DC_BUS_UNDER_VOLTAGE = 0x200
+    DC_BUS_OVER_CURRENT = 0x400
+    DC_BUS_OVER_REGEN_CURRENT = 0x800
+    CURRENT_LIMIT_VIOLATION = 0x1000
+    MOTOR_OVER_TEMP = 0x2000
+    INVERTER_OVER_TEMP = 0x4000
+    VELOCITY_LIMIT_VIOLATION = 0x8000
+    POSITION_LIMIT_VIOLATION = 0x10000
+    WATCHDOG_TIMER_EXPIRED = 0x1000000
+    ESTOP_REQUESTED = 0x2000000
+    SPINOUT_DETECTED = 0x4000000
+    BRAKE_RESISTOR_DISARMED = 0x8000000
+    THERMISTOR_DISCONNECTED = 0x10000000
+    CALIBRATION_ERROR = 0x40000000
+
+
+def error_names(code: int) -> str:
+    """`code` as 'NAME|NAME' (unknown bits in hex), or 'NONE'."""
+    if code == 0:
+        return "NONE"
+    names = [f.name for f in ODriveError if f and code & f]
+    unknown = code & ~sum(ODriveError)
+    if unknown:
+        names.append(f"0x{unknown:x}")
+    return "|".join(names)
+
+
+class Direction(enum.Enum):
+    """Who sends a message."""
+
+    TO_CTRL = "host->ctrl"
+    TO_HOST = "ctrl->host"
+
+
+@dataclass(frozen=True)
+class Field:
+    """One signal: little-endian, `start` bit from byte 0 bit 0, `bits` wide.
+
+    `kind` is 'u' (unsigned integer) or 'f' (float32). `choices` names integer values.
+    """
+
+    name: str
+    start: int
+    bits: int
+    kind: str
+    unit: str = ""
+    choices: type[enum.IntEnum] | None = None
+
+    @property
+    def byte_offset(self) -> int:
+        return self.start // 8
+
+
+@dataclass(frozen=True)
+class MessageDef:
+    """One CAN Simple command: `cmd_id` (5 bits), `name`, direction, `dlc` bytes, fields.
+
+    `period` is the default cyclic period, s, for cyclic controller messages (None: sent
+    on request only). Controller-to-host messages can be requested by an RTR frame.
+    """
+
+    cmd_id: int
+    name: str
+    direction: Direction
+    dlc: int
+    fields: tuple[Field, ...]
+    period: float | None = None
+    comment: str = ""
+
+
+_MESSAGES = (
+    MessageDef(0x01, "Heartbeat", Direction.TO_HOST, 8, (
+        Field("axis_error", 0, 32, "u"),
+        Field("axis_state", 32, 8, "u", choices=AxisState),
+        Field("procedure_result", 40, 8, "u", choices=ProcedureResult),
+        Field("trajectory_done", 48, 1, "u"),
+    ), period=0.1, comment="Axis status; axis_error is active_errors | disarm_reason."),
+    MessageDef(0x02, "Estop", Direction.TO_CTRL, 0, (),
+            comment="Disarm now, latching ESTOP_REQUESTED."),
+    MessageDef(0x03, "Get_Error", Direction.TO_HOST, 8, (
+        Field("active_errors", 0, 32, "u"),
+        Field("disarm_reason", 32, 32, "u"),
+    ), comment="ODrive.Error flags; answered on RTR."),
+    MessageDef(0x07, "Set_Axis_State", Direction.TO_CTRL, 4, (
+        Field("requested_state", 0, 32, "u", choices=AxisState),
+    )),
+    MessageDef(0x09, "Get_Encoder_Estimates", Direction.TO_HOST, 8, (
+        Field("pos", 0, 32, "f", "rev"),
+        Field("vel", 32, 32, "f", "rev/s"),
+    ), period=0.01, comment="Motor position and velocity estimate; cyclic, or on RTR."),
+    MessageDef(0x0B, "Set_Controller_Mode", Direction.TO_CTRL, 8, (
+        Field("control_mode", 0, 32, "u", choices=ControlMode),
+        Field("input_mode", 32, 32, "u", choices=InputMode),
+    )),
+    MessageDef(0x0D, "Set_Input_Vel", Direction.TO_CTRL, 8, (
+        Field("vel", 0, 32, "f", "rev/s"),
+        Field("torque_ff", 32, 32, "f", "Nm"),
+    ), comment="Velocity setpoint; feeds the watchdog."),
+    MessageDef(0x0F, "Set_Limits", Direction.TO_CTRL, 8, (
+        Field("vel_limit", 0, 32, "f", "rev/s"),
+        Field("current_limit", 32, 32, "f", "A"),
+    )),
+    MessageDef(0x18, "Clear_Errors", Direction.TO_CTRL, 1, (
+        Field("identify", 0, 8, "u"),
+    ), comment="Clear active_errors and disarm_reason; identify=1 blinks the LED."),
+)
+MESSAGES: dict[str, MessageDef] = {m.name: m for m in _MESSAGES}
+BY_CMD: dict[int, MessageDef] = {m.cmd_id: m for m in _MESSAGES}
+
+
+def can_id(node_id: int, cmd_id: int) -> int:
+    """The 11-bit arbitration id of command `cmd_id` for node `node_id`."""
+    if not 0 <= node_id <= MAX_NODE_ID or not 0 <= cmd_id <= CMD_MASK:
+        raise ValueError(f"node {node_id} / cmd {cmd_id:#x} out of range")
+    return node_id << CMD_BITS | cmd_id
+
+
+def split_id(arbitration_id: int) -> tuple[int, int]:
+    """(node_id, cmd_id) of an 11-bit arbitration id."""
+    return arbitration_id >> CMD_BITS, arbitration_id & CMD_MASK
+
+
+def dbc_name(node_id: int, name: str) -> str:
+    """The DBC message name, e.g. 'Axis1_Set_Input_Vel'."""
+    return f"Axis{node_id}_{name}"
+
+
+def dbc_text() -> str:
+    """The DBC file of `MESSAGES` for nodes 0..NODE_COUNT-1, generated from the table."""
+    nodes = [f"Axis{n}" for n in range(NODE_COUNT)]
+    lines = ['VERSION ""', "", "NS_ :", "    CM_", "    SIG_VALTYPE_", "    VAL_", "",
+             "BS_:", "", "BU_: Host " + " ".join(nodes), ""]
+    valtypes, vals, comments = [], [], []
+    for node in range(NODE_COUNT):
+        for m in _MESSAGES:
+            fid = can_id(node, m.cmd_id)
+            sender, receiver = ("Host", nodes[node])
+            if m.direction is Direction.TO_HOST:
+                sender, receiver = receiver, sender
+            lines.append(f"BO_ {fid} {dbc_name(node, m.name)}: {m.dlc} {sender}")
+            for f in m.fields:
+                sign = "-" if f.kind == "f" else "+"
+                lines.append(f' SG_ {f.name} : {f.start}|{f.bits}@1{sign} (1,0) [0|0]'
+                             f' "{f.unit}" {receiver}')
+                if f.kind == "f":
+                    valtypes.append(f"SIG_VALTYPE_ {fid} {f.name} : 1;")
+                if f.choices is not None:
+                    pairs = " ".join(f'{c.value} "{c.name}"' for c in f.choices)
+                    vals.append(f"VAL_ {fid} {f.name} {pairs} ;")
+            lines.append("")
+            if m.comment:
+                comments.append(f'CM_ BO_ {fid} "{m.comment}";')
+    return "\n".join(lines + comments + [""] + valtypes + [""] + vals) + "\n"
+
+
+@functools.cache
+def database() -> cantools.database.can.Database:
+    """The shipped DBC, loaded once."""
+    return cantools.database.load_file(str(DBC_PATH), strict=True)
+
+
+@functools.cache
+def _dbc_message(arbitration_id: int) -> cantools.database.can.Message:
+    return database().get_message_by_frame_id(arbitration_id)
+
+
+def encode(name: str, node_id: int, **values: float) -> tuple[int, bytes]:
+    """(arbitration id, payload) of message `name` for `node_id` with the given field values.
+
+    Missing fields default to 0. Raises KeyError/ValueError on an unknown message, node
+    or field, or a value out of range.
+    """
+    msg = MESSAGES[name]
+    fid = can_id(node_id, msg.cmd_id)
+    unknown = set(values) - {f.name for f in msg.fields}
+    if unknown:
+        raise ValueError(f"{name}: unknown field(s) {sorted(unknown)}")
+    if not msg.fields:
+        return fid, b""
+    full = {f.name: values.get(f.name, 0) for f in msg.fields}
+    return fid, bytes(_dbc_message(fid).encode(full, scaling=False, strict=True))
+
+
+def decode(arbitration_id: int, data: bytes) -> tuple[int, MessageDef, dict[str, float]]:
+    """(node_id, message definition, field values) of a frame.
+
+    Raises KeyError for an id not in the DBC and ValueError for a payload of the wrong
+    length; receivers drop such frames.
+    """
+    node_id, cmd_id = split_id(arbitration_id)
+    msg = BY_CMD.get(cmd_id)
+    if msg is None or node_id >= NODE_COUNT:
+        raise KeyError(f"id {arbitration_id:#05x} is not a known message")
+    if len(data) != msg.dlc:
+        raise ValueError(f"{msg.name}: {len(data)} bytes, expected {msg.dlc}")
+    if not msg.fields:
+        return node_id, msg, {}
+    values = _dbc_message(arbitration_id).decode(bytes(data), decode_choices=False,
+                                                 scaling=False)
+    return node_id, msg, values
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`--write-dbc` regenerates the shipped DBC; `--check-dbc` verifies it is current."""
+    parser = argparse.ArgumentParser(prog="python -m firmware_proto.messages",
+                                     description=__doc__.splitlines()[0])
+    group = parser.add_mutually_exclusive_group(required=True)
+    group.add_argument("--write-dbc", action="store_true", help=f"write {DBC_PATH.name}")
+    group.add_argument("--check-dbc", action="store_true", help="exit 1 if it is stale")
+    args = parser.parse_args(argv)
+    if args.write_dbc:
+        DBC_PATH.write_text(dbc_text())
+        print(f"wrote {DBC_PATH}")
+        return 0
+    current = DBC_PATH.exists() and DBC_PATH.read_text() == dbc_text()
+    print(f"{DBC_PATH.name}: {'up to date' if current else 'stale'}")
+    return 0 if current else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,206 @@
+"""Frame transports: one small interface over python-can buses and serial ports.
+
+`Transport` carries (id, payload, rtr) frames and nothing else; the protocol lives in
+`messages`. `CanTransport` wraps any python-can bus, `SerialTransport` any pyserial URL
+using `serial_framing`. Either can record every frame it sends or receives in candump
+log format (`record("bus.log")`, python-can's Logger).
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+
+import can
+import serial
+
+from firmware_proto.serial_framing import ID_MASK, RTR_FLAG, FrameDecoder, encode_frame
+
+BUS_CHOICES = "virtual, socketcan, serial or a python-can interface"
+FORBIDDEN_INTERFACES = {"udp_multicast": "it sends to multicast groups beyond loopback"}
+
+
+class TransportError(Exception):
+    """A transport could not be opened; the message is one line naming the option."""
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One received frame: 11-bit `arbitration_id`, `data`, RTR flag, receive time (s)."""
+
+    arbitration_id: int
+    data: bytes
+    is_remote: bool = False
+    timestamp: float = 0.0
+
+
+class Transport(ABC):
+    """Sends and receives standard-id CAN frames; never blocks longer than asked."""
+
+    channel_name = ""
+    _log: can.io.generic.MessageWriter | None = None
+
+    @abstractmethod
+    def _send(self, arbitration_id: int, data: bytes, rtr: bool, dlc: int) -> None: ...
+
+    @abstractmethod
+    def _recv(self, timeout: float) -> Frame | None: ...
+
+    @abstractmethod
+    def _close(self) -> None: ...
+
+    def send(self, arbitration_id: int, data: bytes = b"", rtr: bool = False,
+             dlc: int | None = None) -> None:
+        """Send one frame. For an RTR frame `data` must be empty and `dlc` (default 0)
+        is the requested length. Raises ValueError on an invalid frame."""
+        data = bytes(data)
+        if rtr and data:
+            raise ValueError("an RTR frame carries no data")
+        dlc = (0 if rtr else len(data)) if dlc is None else dlc
+        self._send(arbitration_id, data, rtr, dlc)
+        self._record(arbitration_id, data, rtr, dlc, time.time(), is_rx=False)
+
+    def recv(self, timeout: float | None = 0.0) -> Frame | None:
+        """The next received frame, or None after `timeout` s (0: poll, None: wait)."""
+        frame = self._recv(timeout)
+        if frame is not None:
+            self._record(frame.arbitration_id, frame.data, frame.is_remote,
+                         len(frame.data), frame.timestamp, is_rx=True)
+        return frame
+
+    def record(self, path: str | Path) -> None:
+        """Append every frame sent or received from now on to `path` (candump for .log)."""
+        self._log = can.Logger(str(path))
+
+    def close(self) -> None:
+        """Release the bus or port and flush the recording."""
+        self._close()
+        if self._log is not None:
+            self._log.stop()
+            self._log = None
+
+    def _record(self, arbitration_id: int, data: bytes, rtr: bool, dlc: int,
+                timestamp: float, is_rx: bool) -> None:
+        if self._log is not None:
+            self._log(can.Message(arbitration_id=arbitration_id, data=data,
+                                  is_remote_frame=rtr, dlc=dlc, is_extended_id=False,
+                                  timestamp=timestamp, channel=self.channel_name,
+                                  is_rx=is_rx))
+
+    def __enter__(self) -> Transport:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class CanTransport(Transport):
+    """Frames over any python-can bus (virtual, socketcan, slcan, pcan, ...)."""
+
+    def __init__(self, bus: can.BusABC) -> None:
+        self.bus = bus
+        name = getattr(bus, "channel_id", None) or getattr(bus, "channel", None)
+        self.channel_name = "".join(name.split()) if isinstance(name, str) else "can"
+
+    def _send(self, arbitration_id: int, data: bytes, rtr: bool, dlc: int) -> None:
+        msg = can.Message(arbitration_id=arbitration_id, data=data, is_remote_frame=rtr,
+                          dlc=dlc, is_extended_id=False, check=True)
+        self.bus.send(msg)
+
+    def _recv(self, timeout: float | None) -> Frame | None:
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
+            msg = self.bus.recv(remaining)
+            if msg is None:
+                return None
+            if not (msg.is_error_frame or msg.is_extended_id):
+                return Frame(msg.arbitration_id, bytes(msg.data), msg.is_remote_frame,
+                             msg.timestamp)
+
+    def _close(self) -> None:
+        self.bus.shutdown()
+
+
+class SerialTransport(Transport):
+    """Frames over a serial port (`serial_framing`): any pyserial URL or device path.
+
+    Examples: '/dev/ttyUSB0', a pty slave path, 'loop://'. `errors` counts damaged
+    frames dropped by the decoder. An RTR frame is sent with RTR_FLAG and no payload
+    (the requested length is implied by the message id).
+    """
+
+    def __init__(self, port: str | serial.SerialBase, baudrate: int = 1_000_000) -> None:
+        if isinstance(port, str):
+            port = serial.serial_for_url(port, baudrate=baudrate, timeout=0)
+        self.port = port
+        self.channel_name = str(port.port or "serial")
+        self._decoder = FrameDecoder()
+        self._pending: deque[Frame] = deque()
+
+    @property
+    def errors(self) -> int:
+        """Damaged frames dropped since the port was opened."""
+        return self._decoder.errors
+
+    def _send(self, arbitration_id: int, data: bytes, rtr: bool, dlc: int) -> None:
+        if arbitration_id & ~ID_MASK:
+            raise ValueError(f"id {arbitration_id:#x} is not an 11-bit CAN id")
+        self.port.write(encode_frame(arbitration_id | (RTR_FLAG if rtr else 0), data))
+
+    def _recv(self, timeout: float | None) -> Frame | None:
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while not self._pending:
+            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
+            waiting = self.port.in_waiting
+            if waiting:
+                chunk = self.port.read(waiting)
+            elif remaining == 0.0:
+                return None
+            else:
+                self.port.timeout = remaining
+                chunk = self.port.read(1)
+                self.port.timeout = 0
+                if not chunk:
+                    return None
+            now = time.time()
+            for frame_id, payload in self._decoder.feed(chunk):
+                self._pending.append(Frame(frame_id & ID_MASK, payload,
+                                           bool(frame_id & RTR_FLAG), now))
+        return self._pending.popleft()
+
+    def _close(self) -> None:
+        self.port.close()
+
+
+def open_transport(bus: str, channel: str | None = None) -> Transport:
+    """The transport `--bus BUS --channel CHANNEL` names.
+
+    'virtual' (channel default 'vrmap'), 'socketcan' (default 'can0'), 'serial' (channel:
+    a pyserial URL or device, required) or any other python-can interface by name.
+    Raises TransportError with a one-line message naming the option.
+    """
+    where = f"--bus {bus}" + (f" --channel {channel}" if channel else "")
+    if bus in FORBIDDEN_INTERFACES:
+        raise TransportError(f"{where}: refused, {FORBIDDEN_INTERFACES[bus]}")
+    if bus == "serial":
+        if not channel:
+            raise TransportError("--bus serial needs --channel (a device or pyserial URL)")
+        try:
+            return SerialTransport(channel)
+        except (serial.SerialException, ValueError, OSError) as exc:
+            raise TransportError(f"{where}: {_one_line(exc)}") from None
+    if bus not in can.interfaces.VALID_INTERFACES:
+        raise TransportError(f"--bus {bus}: unknown bus (choose {BUS_CHOICES})")
+    defaults = {"virtual": "vrmap", "socketcan": "can0"}
+    try:
+        return CanTransport(can.Bus(interface=bus, channel=channel or defaults.get(bus)))
+    except Exception as exc:  # python-can back ends raise many unrelated types
+        raise TransportError(f"{where}: {_one_line(exc)}") from None
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
