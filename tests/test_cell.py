@@ -35,10 +35,13 @@ def test_node_on_a_scanned_wall_gives_twice_rth():
 
 def test_no_obstacle_in_range_gives_rmax():
     assert cell_radius(np.full(M, 4.0), 0.3, 4.0, 0.04) == 4.0
-    # a scan of open space: D is 4 m less rho (unseen beyond range), so R is that
+    # a scan of open space: what was seen ends at 4 m from the scanners, so R is 4 m less
+    # rho and the scanners' 0.12 m offset, and the cell is round (all arc)
     base = PlanarBase([], (0, 0, 40, 40), (20.0, 20.0))
     d = free_distance(base.scan(), np.array([20.0, 20.0]), 0.24, M, 4.0)
-    assert cell_radius(d, 0.3, 4.0, 0.04) == pytest.approx(d.mean(), abs=0.04)
+    cell = Cell.from_free_distance(np.array([20.0, 20.0]), d, 0.3, 4.0, 0.04)
+    assert cell.radius == pytest.approx(4.0 - 0.24 - 0.12)
+    assert cell.is_arc().all()
 
 
 def test_rmin_is_a_floor():

@@ -1,6 +1,7 @@
 """Scan -> C-space free distance: analytic cases and soundness against exact geometry."""
 
 import numpy as np
+import pytest
 import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -34,12 +35,10 @@ def test_free_distance_to_a_wall_is_distance_minus_rho():
             assert expected - slack <= d[k] <= expected + 1e-4
 
 
-def test_no_obstacle_in_range_stops_rho_short_of_max_range():
-    # unseen space beyond the 4 m range is not free: D = 4 - rho, give or take the scanners'
-    # 0.12 m offset from the centre
-    d = d_at(20.0, 20.0)
-    assert np.all(d >= 4.0 - 0.12 - RHO - 1e-4) and np.all(d <= 4.0 + 0.12 - RHO + 1e-4)
-    assert np.all(d < RMAX)
+def test_no_obstacle_in_range_stops_short_of_unseen_space():
+    # unseen space beyond the 4 m range is not free: D = 4 - rho - the scanners' 0.12 m
+    # offset from the centre, the same in every direction
+    assert np.allclose(d_at(20.0, 20.0), 4.0 - RHO - 0.12)
 
 
 def test_free_distance_never_exceeds_rmax_or_goes_negative():
@@ -64,7 +63,7 @@ def test_invalid_beams_are_blocked_not_free():
     s = scan_with(spoil)
     d = free_distance(s, np.array([20.0, 20.0]), RHO, M, RMAX)
     assert d[0] < 0.5  # straight ahead: not observed, so not free
-    assert d[500] > 3.7  # behind: the back scanner saw open space
+    assert d[500] == pytest.approx(4.0 - RHO - 0.12)  # behind: the back scanner saw it free
 
 
 def test_a_single_dropout_does_not_block():
@@ -73,7 +72,7 @@ def test_a_single_dropout_does_not_block():
         return r, h
 
     d = free_distance(scan_with(one_nan), np.array([20.0, 20.0]), RHO, M, RMAX)
-    assert np.all(d > 3.6)
+    assert np.allclose(d, 4.0 - RHO - 0.12)
 
 
 def test_unseen_space_behind_an_obstacle_is_not_free():

@@ -41,13 +41,16 @@ def cell_radius(d: np.ndarray, rmin: float, rmax: float, rth: float) -> float:
     g(r) <= rth between R_i and R_{i-1} is solved for directly [ours]. When the iteration
     ends for another reason (test (7), the cap, no change), its limit lies below the last
     iterate and the same solve covers [0, R_i]: with rth = 0 that limit is min_k D_k, the
-    nearest obstacle. On a half-disk R_hat = 2*rth exactly (eq. 11).
+    nearest obstacle. On a half-disk R_hat = 2*rth exactly (eq. 11). R_hat <= max_k D_k.
     """
     iterates = list(radius_iterates(d, rmin, rmax, rth))
     last = iterates[-1]
     met = np.mean(np.maximum(last - d, 0.0)) <= rth
     lo, hi = (last, iterates[max(len(iterates) - 2, 0)]) if met else (0.0, last)
-    return float(max(rmin, min(rmax, _largest_radius_within_depth(d, rth, lo, hi))))
+    # past max D the cell no longer grows (f = D everywhere): stop there, so the farthest
+    # directions stay arc rather than all becoming obstacle
+    hi = min(hi, float(d.max()))
+    return float(max(rmin, min(rmax, _largest_radius_within_depth(d, rth, min(lo, hi), hi))))
 
 
 def _sorted_prefix(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

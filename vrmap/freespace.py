@@ -42,8 +42,21 @@ DENSE_WINDOW = 24
 def free_distance(
     scan: Scan, center: np.ndarray, rho: float, m: int, rmax: float, bridge: int = 2
 ) -> np.ndarray:
-    """(m,) free distance D_k in C-space from `center` (map frame, m) for theta_k = k*2*pi/m."""
-    return erode(visible_profile(scan, np.asarray(center, float), m, rho, bridge), rho, rmax)
+    """(m,) free distance D_k in C-space from `center` (map frame, m) for theta_k = k*2*pi/m.
+
+    D is capped at `seen_limit`: no disk farther out fits inside what any sensor can see in
+    every direction, so open space gives a round cell (all arc) instead of corners where the
+    max-range arcs of the offset sensors bulge.
+    """
+    center = np.asarray(center, float)
+    limit = seen_limit(scan, center, rho, rmax)
+    return erode(visible_profile(scan, center, m, rho, bridge), rho, limit)
+
+
+def seen_limit(scan: Scan, center: np.ndarray, rho: float, rmax: float) -> float:
+    """min(rmax, max range - rho - the farthest sensor's offset from `center`), m."""
+    offset = float(np.hypot(*(scan.origins - center).T).max()) if len(scan) else 0.0
+    return max(0.0, min(rmax, scan.max_range - rho - offset))
 
 
 def effective_ranges(scan: Scan, bridge: int = 2) -> np.ndarray:
