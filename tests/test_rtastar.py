@@ -1,5 +1,6 @@
 """RTA* on hand-made graphs (SPEC.md "Search")."""
 
+import itertools
 import math
 
 import pytest
@@ -75,7 +76,7 @@ def finished_map():
 
 
 def length(graph, path):
-    return sum(math.dist(graph.points[a], graph.points[b]) for a, b in zip(path, path[1:]))
+    return sum(math.dist(graph.points[a], graph.points[b]) for a, b in itertools.pairwise(path))
 
 
 def test_depth_five_takes_the_shortest_branch_where_depth_zero_is_greedy():

@@ -90,28 +90,34 @@ def visible_profile(scan: Scan, center: np.ndarray, m: int, rho: float,
     nearer than its range there; the profile is the first point that neither the robot's
     own disk (radius rho) nor any sensor covers.
     """
-    dtheta = 2 * np.pi / m
     rng = effective_ranges(scan, bridge)
     ex = scan.origins[:, 0] + rng * np.cos(scan.angles) - center[0]
     ey = scan.origins[:, 1] + rng * np.sin(scan.angles) - center[1]
     phi = np.where(rng > 0, np.arctan2(ey, ex), scan.angles)
     dist = np.where(rng > 0, np.hypot(ex, ey), 0.0)
-    theta = np.arange(m) * dtheta
-    ray = np.column_stack((np.cos(theta), np.sin(theta)))
-    covered: list[tuple[np.ndarray, np.ndarray]] = []
+    ray = _unit_rays(m)
+    covered: list[tuple[np.ndarray, np.ndarray]] = []  # (start, stop) per ray and sensor
     for s in np.unique(scan.sensor):
         sel = scan.sensor == s
         heading = _circular_mean(scan.angles[sel])
         reach = _sensor_reach(phi[sel], dist[sel], heading, m)
         rel = _wrap(scan.angles[sel] - heading)
         t0, t1 = _blind_interval(scan.origins[sel][0] - center, heading, np.abs(rel).max(), ray)
-        covered.append((np.zeros(m), np.where(t0 > 0, np.minimum(reach, t0), 0.0)))
+        before = t0 > 0  # the ray starts in the field of view and may leave it at t0
+        if before.any():
+            covered.append((np.zeros(m), np.where(before, np.minimum(reach, t0), 0.0)))
         covered.append((t1, np.where(t1 < reach, reach, 0.0)))
     edge = np.full(m, float(rho))
     for _ in range(len(covered)):
         for start, stop in covered:
-            edge = np.where(start <= edge, np.maximum(edge, stop), edge)
+            np.copyto(edge, np.maximum(edge, stop), where=start <= edge)
     return edge
+
+
+@functools.cache
+def _unit_rays(m: int) -> np.ndarray:
+    theta = np.arange(m) * (2 * np.pi / m)
+    return np.column_stack((np.cos(theta), np.sin(theta)))
 
 
 def _sensor_reach(phi: np.ndarray, dist: np.ndarray, heading: float, m: int) -> np.ndarray:

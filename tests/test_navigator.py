@@ -1,0 +1,106 @@
+"""The navigation loop end to end on the planar stand-in: the lab, trials, budgets."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import shapely
+
+from vrmap import mapfile
+from vrmap.graphmap import GraphMap
+from vrmap.navigator import Navigator
+from vrmap.params import CLEARANCE, Params
+from vrmap.planar import PlanarBase
+
+
+def clearance(obstacles, bounds, path):
+    world = shapely.union_all(list(obstacles) + [shapely.box(*bounds).exterior])
+    return world.distance(shapely.LineString(path))
+
+
+def test_lab_reaches_the_goal_on_collision_free_links(lab, tmp_path):
+    obstacles, bounds, start, goal, _ = lab
+    gmap = GraphMap(Params())
+    result = Navigator(PlanarBase(obstacles, bounds, start, noise=0.01, seed=1), gmap).run(goal)
+    assert result.status == "reached"
+    assert result.waypoints[0] == start and result.waypoints[-1] == goal
+    assert clearance(obstacles, bounds, result.waypoints) >= Params().rho - CLEARANCE
+    assert result.moves == len(result.waypoints) - 1
+    legs = np.diff(np.asarray(result.waypoints), axis=0)
+    assert result.path_length_m == pytest.approx(np.hypot(*legs.T).sum())
+    assert result.nodes == gmap.n and result.links == gmap.link_count()
+    assert 0 < result.max_links_per_node <= 30
+    assert len(result.decision_s) >= result.visited_nodes
+    # the map saved after the run reloads to the same graph
+    path = tmp_path / "map.json"
+    mapfile.save(gmap, path)
+    again = mapfile.load(path)
+    assert again.n == gmap.n
+    assert np.array_equal(again.xy[: gmap.n], gmap.xy[: gmap.n])
+    assert np.array_equal(again.visited[: gmap.n], gmap.visited[: gmap.n])
+    assert np.array_equal(again.f[: gmap.n], gmap.f[: gmap.n])
+    assert again.adj == gmap.adj
+
+
+def test_trials_share_one_map_and_never_re_expand(lab):
+    obstacles, bounds, _, _, trials = lab
+    gmap = GraphMap(Params())
+    expanded = []
+    expand = gmap.expand
+    gmap.expand = lambda nid, d: (expanded.append(nid), expand(nid, d))[1]
+    for start, goal in trials:
+        base = PlanarBase(obstacles, bounds, start)
+        assert Navigator(base, gmap).run(goal).status == "reached"
+    assert len(expanded) == len(set(expanded))
+    assert gmap.goal is None  # n_G belongs to one trial
+
+
+def test_depth_five_on_a_grown_map_is_shorter_than_the_first_trial(lab):
+    obstacles, bounds, start, goal, _ = lab
+    gmap = GraphMap(Params())
+    first = Navigator(PlanarBase(obstacles, bounds, start), gmap).run(goal)
+    for _ in range(3):  # finish the map around the route
+        Navigator(PlanarBase(obstacles, bounds, start), gmap).run(goal)
+    gmap.params = dataclasses.replace(gmap.params, depth=5)
+    last = Navigator(PlanarBase(obstacles, bounds, start), gmap).run(goal)
+    assert last.status == "reached"
+    assert last.path_length_m < first.path_length_m
+
+
+def test_an_enclosed_goal_is_unreachable_not_a_loop():
+    pen = shapely.box(2.5, 2.5, 4.5, 4.5).difference(shapely.box(2.7, 2.7, 4.3, 4.3))
+    base = PlanarBase([pen], (0, 0, 5, 5), (1, 1))
+    gmap = GraphMap(Params(max_moves=1000))
+    result = Navigator(base, gmap).run((3.5, 3.5))
+    assert result.status == "unreachable"
+    assert result.moves < 1000
+    assert gmap.visited[: gmap.n].all()  # it gave up only once every node was explored
+
+
+def test_move_budget_ends_with_step_limit(lab):
+    obstacles, bounds, start, goal, _ = lab
+    result = Navigator(PlanarBase(obstacles, bounds, start),
+                       GraphMap(Params(max_moves=3))).run(goal)
+    assert result.status == "step_limit" and result.moves == 3
+
+
+def test_a_failed_move_ends_the_run_as_fault(lab):
+    obstacles, bounds, start, goal, _ = lab
+
+    class Faulty(PlanarBase):
+        def move_to(self, x, y):
+            from vrmap.base import MoveResult
+            return MoveResult("fault", self.pose(), 0.0, "wheel 1 (node 1) silent")
+
+    result = Navigator(Faulty(obstacles, bounds, start), GraphMap(Params())).run(goal)
+    assert result.status == "fault" and "node 1" in result.message
+
+
+def test_result_dict_has_the_design_fields(lab):
+    obstacles, bounds, start, goal, _ = lab
+    d = Navigator(PlanarBase(obstacles, bounds, start), GraphMap(Params())).run(goal).to_dict()
+    for key in ("status", "message", "start", "goal", "moves", "path_length_m", "waypoints",
+                "nodes", "visited_nodes", "links", "max_links_per_node", "decision_ms",
+                "sim_time_s", "wall_time_s"):
+        assert key in d
+    assert set(d["decision_ms"]) == {"median", "p99", "max"}
