@@ -1,0 +1,74 @@
+"""Decision time per node visit (free distance, cell, nodes, links, RTA*) on growing maps.
+
+    python -m benchmarks.decision [--seed N]
+
+Scans come from the exact planar ray caster (1334 beams: two 240-degree scanners at 0.36
+degrees) and are not timed; m = 1000 directions. Worlds: the built-in lab, and cluttered
+20 x 20 m and 100 x 100 m rooms with the same obstacle density. Prints median and p99 per
+world and the ratio of the 100 m median to the 20 m median (goals: median <= 1 ms,
+p99 <= 3 ms, ratio <= 1.5).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from importlib import resources
+
+import numpy as np
+import shapely
+
+from vrmap.graphmap import GraphMap
+from vrmap.navigator import Navigator
+from vrmap.params import Params
+from vrmap.planar import PlanarBase
+
+RHO = Params().rho
+
+
+def cluttered(size: float, seed: int, density: float = 0.04):
+    """Random boxes 0.3-1.5 m covering about `density` of a size x size room; free corners."""
+    rng = np.random.default_rng(seed)
+    boxes = []
+    for _ in range(int(density * size * size / 0.8)):
+        x, y = rng.uniform(1.0, size - 2.5, 2)
+        w, h = rng.uniform(0.3, 1.5, 2)
+        boxes.append(shapely.box(x, y, x + w, y + h))
+    return boxes, (0.0, 0.0, size, size), (0.5, 0.5), (size - 0.5, size - 0.5)
+
+
+def lab():
+    w = json.loads(resources.files("robot.worlds").joinpath("lab.json").read_text())
+    return ([shapely.Polygon(p) for p in w["obstacles"]], tuple(w["bounds"]),
+            tuple(w["start"]), tuple(w["goal"]))
+
+
+def decision_times(world, max_moves: int, seed: int) -> tuple[np.ndarray, dict]:
+    obstacles, bounds, start, goal = world
+    gmap = GraphMap(Params(max_moves=max_moves))
+    base = PlanarBase(obstacles, bounds, start, noise=0.01, seed=seed)
+    result = Navigator(base, gmap).run(goal)
+    return np.asarray(result.decision_s) * 1e3, {
+        "status": result.status, "moves": result.moves, "nodes": result.nodes,
+        "links": result.links, "max_links": result.max_links_per_node}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    worlds = {"lab 6 x 2.4 m": (lab(), 500), "cluttered 20 x 20 m": (cluttered(20, args.seed), 600),
+              "cluttered 100 x 100 m": (cluttered(100, args.seed), 1500)}
+    medians = {}
+    print(f"{'world':24s} {'visits':>6s} {'median ms':>9s} {'p99 ms':>7s} {'max ms':>7s}  run")
+    for name, (world, budget) in worlds.items():
+        ms, info = decision_times(world, budget, args.seed)
+        medians[name] = float(np.median(ms))
+        print(f"{name:24s} {len(ms):6d} {np.median(ms):9.3f} {np.percentile(ms, 99):7.3f} "
+              f"{ms.max():7.3f}  {info}")
+    ratio = medians["cluttered 100 x 100 m"] / medians["cluttered 20 x 20 m"]
+    print(f"100 m median / 20 m median = {ratio:.2f}  (goal <= 1.5)")
+
+
+if __name__ == "__main__":
+    main()
