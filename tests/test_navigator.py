@@ -55,16 +55,30 @@ def test_trials_share_one_map_and_never_re_expand(lab):
     assert gmap.goal is None  # n_G belongs to one trial
 
 
-def test_depth_five_on_a_grown_map_is_shorter_than_the_first_trial(lab):
-    obstacles, bounds, start, goal, _ = lab
+def test_planning_only_with_depth_five_takes_the_short_way(lab):
+    """The paper's third trial: on the map of trials 1 and 2, d = 5, no exploring."""
+    obstacles, bounds, _, _, trials = lab
     gmap = GraphMap(Params())
-    first = Navigator(PlanarBase(obstacles, bounds, start), gmap).run(goal)
-    for _ in range(3):  # finish the map around the route
-        Navigator(PlanarBase(obstacles, bounds, start), gmap).run(goal)
+    first, second = (Navigator(PlanarBase(obstacles, bounds, s), gmap).run(g)
+                     for s, g in trials[:2])
+    assert first.status == second.status == "reached"
+    nodes = gmap.n
     gmap.params = dataclasses.replace(gmap.params, depth=5)
-    last = Navigator(PlanarBase(obstacles, bounds, start), gmap).run(goal)
-    assert last.status == "reached"
-    assert last.path_length_m < first.path_length_m
+    start, goal = trials[2]
+    third = Navigator(PlanarBase(obstacles, bounds, start), gmap).run(goal, explore=False)
+    assert third.status == "reached"
+    assert third.path_length_m < first.path_length_m
+    assert gmap.n == nodes  # nothing was built
+    assert all(gmap.visited[list(gmap.index.within(gmap.xy, *w, 1e-9))].all()
+               for w in third.waypoints[1:-1])
+
+
+def test_planning_only_says_unreachable_when_the_known_map_has_no_route(lab):
+    obstacles, bounds, start, goal, _ = lab
+    gmap = GraphMap(Params(max_moves=5))
+    Navigator(PlanarBase(obstacles, bounds, start), gmap).run(goal)  # only a start
+    result = Navigator(PlanarBase(obstacles, bounds, start), gmap).run((5.5, 0.5), explore=False)
+    assert result.status == "unreachable" and result.moves == 0
 
 
 def test_an_enclosed_goal_is_unreachable_not_a_loop():

@@ -280,3 +280,32 @@ class GraphMap:
             parent[a] = parent[parent[a]]
             a = parent[a]
         return a
+
+
+class KnownMap:
+    """The visited part of a map, for planning only (the paper's third trial): no virtual
+    links, no unvisited nodes; the goal only through real goal links."""
+
+    def __init__(self, gmap: GraphMap) -> None:
+        self.gmap = gmap
+
+    def neighbours(self, nid: int) -> Iterator[tuple[int, float]]:
+        g = self.gmap
+        for other, cost in g.neighbours(nid):
+            if (other == GOAL and nid in g.goal_links) or (other != GOAL and g.visited[other]):
+                yield other, cost
+
+    def position(self, nid: int) -> np.ndarray:
+        return self.gmap.position(nid)
+
+    def reaches_goal(self, nid: int) -> bool:
+        """True if the goal can be reached from `nid` over visited nodes."""
+        seen, frontier = {nid}, [nid]
+        while frontier:
+            nxt = [b for a in frontier for b, _ in self.neighbours(a) if b not in seen]
+            if GOAL in nxt:
+                return True
+            seen.update(nxt)
+            frontier = nxt
+        return False
+

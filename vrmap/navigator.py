@@ -10,7 +10,7 @@ import numpy as np
 
 from vrmap.base import Base
 from vrmap.freespace import free_distance
-from vrmap.graphmap import GOAL, GraphMap
+from vrmap.graphmap import GOAL, GraphMap, KnownMap
 from vrmap.rtastar import RTAStar
 
 
@@ -66,13 +66,18 @@ class Navigator:
         self.gmap = gmap
         self.observer = observer
 
-    def run(self, goal) -> RunResult:
-        """One trial from the base's current position to `goal` (map frame, m)."""
+    def run(self, goal, explore: bool = True) -> RunResult:
+        """One trial from the base's current position to `goal` (map frame, m).
+
+        explore=False plans on the visited map only and builds nothing (the paper's third
+        trial, "path planning only"): it ends `unreachable` if the known map has no route.
+        """
         gmap, base, p = self.gmap, self.base, self.gmap.params
         wall0, sim0 = time.perf_counter(), base.sim_time()
         goal = (float(goal[0]), float(goal[1]))
         gmap.set_goal(goal)
-        search = RTAStar(gmap, GOAL, p.depth)
+        known = None if explore else KnownMap(gmap)
+        search = RTAStar(known or gmap, GOAL, p.depth)
         x, y, _ = base.pose()
         current = gmap.start_node(x, y)
         waypoints = [tuple(map(float, gmap.xy[current]))]
@@ -80,7 +85,7 @@ class Navigator:
         status, message = "step_limit", f"move budget of {p.max_moves} used up"
         try:
             while True:
-                if not gmap.visited[current]:
+                if explore and not gmap.visited[current]:
                     scan = base.scan()
                     t0 = time.perf_counter()
                     d = free_distance(scan, gmap.xy[current], p.rho, p.m, p.rmax)
@@ -90,9 +95,11 @@ class Navigator:
                 if gmap.goal_in_cell(current):
                     decisions.append(time.perf_counter() - t0)
                     target, nxt = goal, GOAL
-                elif not gmap.can_progress(current):
+                elif not (gmap.can_progress(current) if explore else known.reaches_goal(current)):
                     decisions.append(time.perf_counter() - t0)
-                    status, message = "unreachable", "no unvisited node or goal link is reachable"
+                    status, message = "unreachable", (
+                        "no unvisited node or goal link is reachable" if explore
+                        else "the known map has no route to the goal")
                     break
                 else:
                     nxt = search.step(current)
