@@ -66,6 +66,6 @@ def save_map_figure(out: str | Path, gmap: GraphMap, **kwargs) -> None:
     try:
         draw_map(ax, gmap, **kwargs)
         fig.tight_layout()
-        fig.savefig(out)
+        fig.savefig(out, format="png")
     finally:
         plt.close(fig)

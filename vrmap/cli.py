@@ -1,0 +1,108 @@
+"""`vrmap` command line (DESIGN.md "Command line"). Exit 0 reached, 1 not reached, 2 bad input."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from vrmap.params import Params
+
+DEFAULTS = Params()
+
+
+class CliError(Exception):
+    """Bad input; the message is one line naming the file or option and the problem."""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse that reports a usage error on one line and exits 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: {message}\n")
+
+
+def point(text: str) -> tuple[float, float]:
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y in metres, got {text!r}") from None
+    return x, y
+
+
+def add_world(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--world", default="lab",
+                   help="vrmap-world/1 JSON, ROS map YAML, MovingAI .map, or lab|large|narrow")
+    p.add_argument("--cell-size", type=float, default=0.25,
+                   help="metres per MovingAI cell (default 0.25)")
+
+
+def add_robot(p: argparse.ArgumentParser, mode: str = "physics") -> None:
+    p.add_argument("--mode", choices=("physics", "kinematic"), default=mode)
+    p.add_argument("--bus", default="virtual",
+                   help="virtual | socketcan | serial | any python-can interface")
+    p.add_argument("--channel", help="bus channel, e.g. can0 or a pyserial URL")
+    p.add_argument("--fault", help="fault injection, e.g. loss=0.05,delay=0.002")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--gui", action="store_true", help="PyBullet window with the map drawn")
+
+
+def build_parser() -> Parser:
+    parser = Parser(prog="vrmap", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+
+    run = sub.add_parser("run", help="drive to a goal while building the map")
+    add_world(run)
+    run.add_argument("--start", type=point, help="X,Y (default: the world's start)")
+    run.add_argument("--goal", type=point, help="X,Y (default: the world's goal)")
+    run.add_argument("--map", dest="map_in", help="start from this saved map")
+    run.add_argument("--save-map", help="also write the grown map here")
+    for name in ("rmin", "rmax", "rth"):
+        run.add_argument(f"--{name}", type=float,
+                         help=f"metres (default {getattr(DEFAULTS, name)})")
+    run.add_argument("--depth", type=int, help="RTA* look-ahead depth (default 0)")
+    run.add_argument("--max-moves", type=int, help=f"default {DEFAULTS.max_moves}")
+    add_robot(run)
+    run.add_argument("--animate", action="store_true", help="also write run.gif")
+    run.add_argument("--out", default="vrmap-out")
+
+    trials = sub.add_parser("trials", help="the paper's three-trial experiment, map kept")
+    add_world(trials)
+    add_robot(trials)
+    trials.add_argument("--out", default="vrmap-out")
+
+    sweep = sub.add_parser("sweep", help="the paper's Tables 2 and 3 on the narrow world")
+    which = sweep.add_mutually_exclusive_group()
+    which.add_argument("--case", action="append", help="1-1 ... 2-3 (repeatable)")
+    which.add_argument("--all", action="store_true", help="every case (the default)")
+    sweep.add_argument("--trials", type=int, default=100)
+    sweep.add_argument("--workers", type=int, default=None, help="default: number of cores")
+    sweep.add_argument("--mode", choices=("physics", "kinematic"), default="kinematic")
+    sweep.add_argument("--seed", type=int, default=0)
+    sweep.add_argument("--out", default="vrmap-out")
+
+    show = sub.add_parser("show", help="draw a saved map")
+    show.add_argument("map_file", metavar="MAP.json")
+    show.add_argument("--out", help="PNG (default: beside the map)")
+    show.add_argument("--geojson", help="also export GeoJSON here")
+
+    check = sub.add_parser("check", help="validate a world or map file")
+    check.add_argument("file", metavar="FILE")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from vrmap.commands import dispatch  # the wiring: imports the robot and the bus
+
+    try:
+        return dispatch(args)
+    except CliError as e:
+        print(f"vrmap {args.command}: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"vrmap {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

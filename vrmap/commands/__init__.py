@@ -1,0 +1,13 @@
+"""The command-line wiring: the only part of vrmap that reaches into `robot` and the bus."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def dispatch(args: argparse.Namespace) -> int:
+    from vrmap.commands import inspect, run, sweep, trials
+
+    handlers = {"run": run.main, "trials": trials.main, "sweep": sweep.main,
+                "show": inspect.show, "check": inspect.check}
+    return handlers[args.command](args)

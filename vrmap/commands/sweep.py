@@ -1,0 +1,176 @@
+"""`vrmap sweep`: the paper's Tables 2 and 3 (reachability vs Rmin and Rth) on `narrow`.
+
+For each case, N trials: the same N seeded start/goal pairs (free C-space, on opposite sides
+of the wall, so every route runs through the passage of C-space width dr), and per trial a
+seeded Rmin and Rth drawn from the case's ranges (multiples of dr). Each trial starts from
+an empty map. Moves are compared with case 1-2 on the pairs both reached, as in the paper.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from robot.stack import open_stack
+
+from robot.world import World, load_world
+from vrmap.cli import CliError
+from vrmap.commands.common import atomic_path
+from vrmap.graphmap import GraphMap
+from vrmap.navigator import Navigator
+from vrmap.params import Params
+
+
+@dataclass(frozen=True)
+class Case:
+    rmin: tuple[float, float]  # range, in multiples of dr (equal ends: exactly that)
+    rth: tuple[float, float]
+    paper_success: int  # %
+    paper_moves: str  # moves relative to case 1-2, as the paper gives them
+
+
+CASES = {
+    "1-1": Case((0.0, 0.5), (0.0, 0.5), 100, "+3.1"),
+    "1-2": Case((0.5, 1.0), (0.0, 0.5), 100, "—"),
+    "1-3": Case((1.0, 1.0), (0.0, 0.5), 87, "−0.9"),
+    "1-4": Case((1.0, 1.5), (0.0, 0.5), 76, "−2.1"),
+    "1-5": Case((1.5, 2.0), (0.0, 0.5), 70, "−4.3"),
+    "2-1": Case((0.5, 1.0), (0.0, 0.5), 100, ""),
+    "2-2": Case((0.5, 1.0), (0.5, 1.0), 92, ""),
+    "2-3": Case((0.5, 1.0), (1.0, 1.5), 71, ""),
+}
+MAX_MOVES = 400
+
+
+def main(args) -> int:
+    cases = args.case or list(CASES)
+    unknown = [c for c in cases if c not in CASES]
+    if unknown:
+        raise CliError(f"--case: unknown case {unknown[0]!r} (one of {', '.join(CASES)})")
+    if args.trials < 1:
+        raise CliError(f"--trials: must be >= 1, got {args.trials}")
+    workers = args.workers or os.cpu_count() or 1
+    if workers < 1:
+        raise CliError(f"--workers: must be >= 1, got {workers}")
+    world = load_world("narrow")
+    dr = float(world.extra["dr"])
+    pairs = start_goal_pairs(world, args.trials, args.seed)
+    tasks = [(c, i, pairs[i], draw_params(CASES[c], dr, args.seed, c, i), args.mode, args.seed)
+             for c in cases for i in range(args.trials)]
+    moves: dict[str, dict[int, int]] = {c: {} for c in cases}
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        for done, (case, i, reached, n) in enumerate(pool.map(run_one, tasks, chunksize=4), 1):
+            if reached:
+                moves[case][i] = n
+            progress(done, len(tasks))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = summarise(moves, args.trials)
+    with atomic_path(out / "sweep.csv") as tmp:
+        tmp.write_text(to_csv(rows))
+    with atomic_path(out / "sweep.md") as tmp:
+        tmp.write_text(to_markdown(rows, dr, args))
+    print(to_markdown(rows, dr, args))
+    print(f"wrote {out}/sweep.csv and {out}/sweep.md")
+    return 0
+
+
+def start_goal_pairs(world: World, n: int, seed: int) -> list[tuple]:
+    """n seeded (start, goal) pairs in free C-space on opposite sides of the wall."""
+    rng = np.random.default_rng([seed, 0])
+    rho = Params().rho
+    left, right = world.extra["sweep_sides"]
+
+    def sample(box):
+        while True:
+            p = (float(rng.uniform(box[0], box[2])), float(rng.uniform(box[1], box[3])))
+            if world.is_free(p, rho):
+                return p
+
+    pairs = []
+    for k in range(n):
+        a, b = sample(left), sample(right)
+        pairs.append((a, b) if k % 2 == 0 else (b, a))
+    return pairs
+
+
+def draw_params(case: Case, dr: float, seed: int, name: str, i: int) -> tuple[float, float]:
+    """(rmin, rth) for trial i of a case, seeded; the open lower ends of (0, x) exclude 0."""
+    rng = np.random.default_rng([seed, int(name.replace("-", "")), i])
+    lo, hi = case.rmin
+    rmin = dr * (lo if lo == hi else rng.uniform(lo, hi))
+    lo, hi = case.rth
+    rth = dr * rng.uniform(lo, hi)
+    return max(rmin, 1e-3), max(rth, 1e-4)
+
+
+_stacks: dict[str, object] = {}
+
+
+def run_one(task) -> tuple[str, int, bool, int]:
+    """One trial in a worker process; the simulator is kept between its trials."""
+    case, i, (start, goal), (rmin, rth), mode, seed = task
+    world = load_world("narrow")
+    if mode not in _stacks:
+        _stacks[mode] = open_stack(world, mode=mode, seed=seed, start=start)
+    stack = _stacks[mode]
+    stack.reset(*start)
+    gmap = GraphMap(Params(rmin=rmin, rth=rth, max_moves=MAX_MOVES))
+    result = Navigator(stack.base, gmap).run(goal)
+    return case, i, result.reached, result.moves
+
+
+def progress(done: int, total: int) -> None:
+    if sys.stderr.isatty():
+        bar = "#" * (40 * done // total)
+        print(f"\r  sweep [{bar:<40s}] {done}/{total}", end="" if done < total else "\n",
+              file=sys.stderr, flush=True)
+    elif done == total or done % max(1, total // 10) == 0:
+        print(f"  sweep {done}/{total}", file=sys.stderr, flush=True)
+
+
+def summarise(moves: dict[str, dict[int, int]], n: int) -> list[dict]:
+    base = moves.get("1-2")
+    rows = []
+    for case, got in moves.items():
+        both = [i for i in got if base is not None and i in base]
+        rel = float(np.mean([got[i] - base[i] for i in both])) if both else float("nan")
+        rows.append({"case": case, "trials": n, "successes": len(got),
+                     "success_rate": len(got) / n,
+                     "mean_moves": float(np.mean(list(got.values()))) if got else float("nan"),
+                     "vs_1_2": rel})
+    return rows
+
+
+def to_csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["case", "trials", "successes", "success_rate", "mean_moves"])
+    for r in rows:
+        w.writerow([r["case"], r["trials"], r["successes"], f"{r['success_rate']:.3f}",
+                    f"{r['mean_moves']:.2f}"])
+    return buf.getvalue()
+
+
+def to_markdown(rows: list[dict], dr: float, args) -> str:
+    lines = [f"# vrmap sweep on `narrow` (dr = {dr:g} m, {args.mode} mode, seed {args.seed})",
+             "", "| case | Rmin / dr | Rth / dr | paper success | our success | "
+             "paper moves vs 1-2 | our moves vs 1-2 | our mean moves |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        c = CASES[r["case"]]
+        rel = "—" if r["case"] == "1-2" or np.isnan(r["vs_1_2"]) else f"{r['vs_1_2']:+.1f}"
+        lines.append(f"| {r['case']} | {_range(c.rmin)} | {_range(c.rth)} | "
+                     f"{c.paper_success} % | {100 * r['success_rate']:.0f} % | "
+                     f"{c.paper_moves} | {rel} | {r['mean_moves']:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def _range(r: tuple[float, float]) -> str:
+    return f"{r[0]:g}" if r[0] == r[1] else f"[{r[0]:g}, {r[1]:g})"
