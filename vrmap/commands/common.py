@@ -10,7 +10,6 @@ from dataclasses import replace
 from pathlib import Path
 
 from robot.stack import StackError, open_stack
-
 from robot.world import World, WorldError, load_world
 from vrmap import mapfile
 from vrmap.cli import CliError

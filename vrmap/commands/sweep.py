@@ -17,8 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from robot.stack import open_stack
 
+from robot.stack import open_stack
 from robot.world import World, load_world
 from vrmap.cli import CliError
 from vrmap.commands.common import atomic_path

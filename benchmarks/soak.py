@@ -1,0 +1,92 @@
+"""Long runs: many trials with random goals on `large`, all growing one map.
+
+    python -m benchmarks.soak [--trials 50] [--seed 0] [--out benchmarks/soak.png]
+
+Kinematic mode (PyBullet ray casting, the robot placed at each node). Per trial it prints
+the node and link counts, the decision time median, and the process's memory (Python heap
+by tracemalloc, and resident set size). The paper argues the node count is finite; here it
+should level off, decision time should stay within 1.5x of the first trials', and memory
+should stop growing once the map does. Saves the curves as a PNG.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import tracemalloc
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from robot.stack import open_stack  # noqa: E402
+from robot.world import load_world  # noqa: E402
+from vrmap.graphmap import GraphMap  # noqa: E402
+from vrmap.navigator import Navigator  # noqa: E402
+from vrmap.params import Params  # noqa: E402
+
+
+def free_points(world, n: int, rng) -> list[tuple[float, float]]:
+    x0, y0, x1, y1 = world.bounds
+    rho = Params().rho
+    out = []
+    while len(out) < n:
+        p = (float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1)))
+        if world.is_free(p, rho):
+            out.append(p)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--trials", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="benchmarks/soak.png")
+    args = ap.parse_args()
+    world = load_world("large")
+    rng = np.random.default_rng(args.seed)
+    goals = free_points(world, args.trials, rng)
+    gmap = GraphMap(Params(max_moves=600))
+    tracemalloc.start()
+    rows = []
+    print(f"{'trial':>5s} {'status':>11s} {'moves':>5s} {'nodes':>5s} {'links':>6s} "
+          f"{'med ms':>7s} {'p99 ms':>7s} {'heap MB':>7s} {'RSS MB':>7s}")
+    with open_stack(world, mode="kinematic", seed=args.seed, start=world.start) as stack:
+        for i, goal in enumerate(goals, 1):
+            r = Navigator(stack.base, gmap).run(goal)
+            ms = r.decision_ms()
+            heap = tracemalloc.get_traced_memory()[0] / 2**20
+            rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+            rows.append((i, r.nodes, r.links, ms["median"], heap, rss))
+            print(f"{i:5d} {r.status:>11s} {r.moves:5d} {r.nodes:5d} {r.links:6d} "
+                  f"{ms['median']:7.2f} {ms['p99']:7.2f} {heap:7.1f} {rss:7.1f}")
+    a = np.array(rows)
+    first, last = np.median(a[:5, 3]), np.median(a[-5:, 3])
+    growth = a[-1, 1] - a[len(a) // 2, 1]
+    print(f"nodes: {int(a[len(a) // 2, 1])} at trial {len(a) // 2}, {int(a[-1, 1])} at the end "
+          f"(+{int(growth)} in the second half)")
+    print(f"decision median, first 5 trials {first:.2f} ms, last 5 {last:.2f} ms "
+          f"(ratio {last / first:.2f}, goal <= 1.5)")
+    print(f"Python heap {a[len(a) // 2, 4]:.1f} MB at half-way, {a[-1, 4]:.1f} MB at the end")
+    fig, ax = plt.subplots(1, 3, figsize=(13, 3.6), dpi=100)
+    ax[0].plot(a[:, 0], a[:, 1], label="nodes")
+    ax[0].plot(a[:, 0], a[:, 2], label="links")
+    ax[0].legend()
+    ax[1].plot(a[:, 0], a[:, 3])
+    ax[1].set_ylabel("decision median [ms]")
+    ax[2].plot(a[:, 0], a[:, 4], label="Python heap")
+    ax[2].plot(a[:, 0], a[:, 5], label="max RSS")
+    ax[2].set_ylabel("MB")
+    ax[2].legend()
+    for x in ax:
+        x.set_xlabel("trial")
+    fig.suptitle(f"soak: {len(a)} trials on one map of 'large'")
+    fig.tight_layout()
+    fig.savefig(args.out)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
