@@ -31,11 +31,10 @@ from __future__ import annotations
 import functools
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from vrmap.scan import Scan
 
-DENSE_WINDOW = 24
+DENSE_WINDOW = 48
 """Bin offsets evaluated densely in `erode`; beyond it only near bins are paired."""
 
 
@@ -184,11 +183,11 @@ def erode(profile: np.ndarray, rho: float, rmax: float) -> np.ndarray:
     sin_d, cos_d = _edge_angle_tables(m)
     rho2 = np.float32(rho * rho)
     wd = min(DENSE_WINDOW, m // 4)
-    k = np.abs(np.arange(-wd, wd + 1))
-    window = sliding_window_view(np.concatenate((r[m - wd:], r, r[:wd])), 2 * wd + 1)
+    k, neighbour = _dense_offsets(m, wd)
+    window = r[neighbour]  # (2*wd + 1, m): row i holds the bins offset by i - wd
     with np.errstate(invalid="ignore"):
         perp = window * sin_d[k]
-        out = np.fmin.reduce(window * cos_d[k] - np.sqrt(rho2 - perp * perp), axis=1)
+        out = np.fmin.reduce(window * cos_d[k] - np.sqrt(rho2 - perp * perp), axis=0)
         # bins that a disk can touch beyond the dense window: asin(rho / r) > wd*dtheta
         reach = np.arcsin(np.minimum(1.0, rho / r))
         far = np.minimum((reach / dtheta + 0.5).astype(np.int32), m // 4) - wd
@@ -204,6 +203,13 @@ def erode(profile: np.ndarray, rho: float, rmax: float) -> np.ndarray:
             np.fmin.at(out, (src + off) % m, t)
             np.fmin.at(out, (src - off) % m, t)
     return np.clip(np.nan_to_num(out, nan=rmax), 0.0, rmax).astype(float)
+
+
+@functools.cache
+def _dense_offsets(m: int, wd: int) -> tuple[np.ndarray, np.ndarray]:
+    """|offset| as a column (2*wd + 1, 1), and the bin index at each offset of each direction."""
+    off = np.arange(-wd, wd + 1)[:, None]
+    return np.abs(off), (off + np.arange(m)[None, :]) % m
 
 
 @functools.cache
