@@ -109,7 +109,7 @@ def drive_trial(world: World, gmap: GraphMap, start, goal, args, out: Path,
                     live(g, current, stack.base.sim_time())
                 if frames is not None:
                     frames.append(snapshot(g, world, current))
-                if stack.sim is not None:
+                if args.gui and stack.sim is not None:
                     stack.sim.draw_graph(g.xy[: g.n], [(a, b) for a in range(g.n)
                                                        for b in g.adj[a] if a < b])
 
