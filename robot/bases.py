@@ -6,8 +6,8 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-import pybullet as p
 
+from robot.bullet import p
 from robot.kinematics import OmniKinematics, saturate
 from robot.lidar import Lidar
 from robot.sim import Simulator

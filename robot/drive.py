@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import can
 import numpy as np
 
 from firmware_proto.controller import WheelController
@@ -35,6 +36,9 @@ from firmware_proto.messages import (
 from firmware_proto.transport import Transport
 
 TAU = 2.0 * math.pi
+
+BUS_ERRORS = (can.CanError, OSError)
+"""What a transport raises when the bus or port fails."""
 
 
 class DriveError(RuntimeError):
@@ -60,8 +64,10 @@ class DriveConfig:
     node_ids: one CAN node per wheel, in wheel order. Periods and timeouts in s;
     vel_limit rev/s and current_limit A are sent to every controller at start.
     heartbeat_period is the controllers' cyclic period; a node is lost after
-    heartbeat_misses periods without one. A fault holds the healthy wheels at zero for
-    up to stop_time (or until all report |vel| < stop_vel, rev/s) before idling all.
+    heartbeat_misses periods in which nothing at all (heartbeat or encoder estimate) was
+    heard from it, so a lossy bus that drops a few heartbeats is not a dead node. A fault
+    holds the healthy wheels at zero for up to stop_time (or until all report
+    |vel| < stop_vel, rev/s) before idling all.
     """
 
     node_ids: tuple[int, ...] = (0, 1, 2)
@@ -93,8 +99,8 @@ class WheelDriver:
         """Wheel angular velocities, rad/s, from the last Encoder Estimates."""
         self.axis_states = [AxisState.UNDEFINED] * n
         self.axis_errors = [0] * n
-        self.last_heartbeat: list[float | None] = [None] * n
-        """Receive time, s on the driver's clock, of each node's last heartbeat."""
+        self.last_heard: list[float | None] = [None] * n
+        """Receive time, s on the driver's clock, of each node's last frame of any kind."""
         self._speeds = np.zeros(n)
         self._confirmed = [False] * n
         self._healthy: list[int] = []
@@ -111,7 +117,7 @@ class WheelDriver:
         self._now = self._started_at = now
         self._speeds[:] = 0.0
         self._confirmed = [False] * len(cfg.node_ids)
-        self.last_heartbeat = [None] * len(cfg.node_ids)
+        self.last_heard = [None] * len(cfg.node_ids)
         self.fault = None
         for node in cfg.node_ids:
             self._send("Clear_Errors", node, identify=0)
@@ -151,9 +157,12 @@ class WheelDriver:
         """Service the bus at time `now`, s: take in feedback, supervise, send setpoints
         when a control period is due. Call at least once per control period."""
         self._now = now
-        while (frame := self.transport.recv(0.0)) is not None:
-            if not frame.is_remote:
-                self._receive(frame.arbitration_id, frame.data, now)
+        try:
+            while (frame := self.transport.recv(0.0)) is not None:
+                if not frame.is_remote:
+                    self._receive(frame.arbitration_id, frame.data, now)
+        except BUS_ERRORS as exc:
+            self._bus_failed(exc)
         if self.state is DriveState.STARTING:
             self._supervise_start(now)
         elif self.state is DriveState.RUNNING:
@@ -200,8 +209,8 @@ class WheelDriver:
         i = self._index.get(node)
         if i is None:
             return
+        self.last_heard[i] = now
         if msg.name == "Heartbeat":
-            self.last_heartbeat[i] = now
             self.axis_errors[i] = int(values["axis_error"])
             try:
                 self.axis_states[i] = AxisState(int(values["axis_state"]))
@@ -227,10 +236,10 @@ class WheelDriver:
     def _supervise_run(self, now: float) -> None:
         limit = self.config.heartbeat_misses * self.config.heartbeat_period
         for i, node in enumerate(self.config.node_ids):
-            last = self.last_heartbeat[i]
+            last = self.last_heard[i]
             if last is None or now - last > limit:
                 age = now - (self._started_at if last is None else last)
-                self._fail(i, f"wheel {i} (node {node}) silent: no heartbeat for {age:.2f} s")
+                self._fail(i, f"wheel {i} (node {node}) silent: nothing heard for {age:.2f} s")
                 return
             if self.axis_errors[i] or self.axis_states[i] is not AxisState.CLOSED_LOOP_CONTROL:
                 self._fail(i, f"wheel {i} (node {node}) {self._state_text(i)}")
@@ -250,7 +259,7 @@ class WheelDriver:
 
     def _describe(self, i: int) -> str:
         node = self.config.node_ids[i]
-        if self.last_heartbeat[i] is None:
+        if self.last_heard[i] is None:
             return f"wheel {i} (node {node}) silent: no heartbeat"
         return f"wheel {i} (node {node}) {self._state_text(i)}"
 
@@ -269,7 +278,17 @@ class WheelDriver:
             self._send("Set_Axis_State", node, requested_state=AxisState.IDLE)
 
     def _send(self, name: str, node: int, **values: float) -> None:
-        self.transport.send(*encode(name, node, **values))
+        try:
+            self.transport.send(*encode(name, node, **values))
+        except BUS_ERRORS as exc:
+            self._bus_failed(exc)
+
+    def _bus_failed(self, exc: Exception) -> None:
+        """The bus or port failed (bus-off, adapter gone, port closed): stop commanding; the
+        controllers' watchdogs bring the wheels to zero."""
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        self.fault = self.fault or f"bus: {reason}"
+        self.state = DriveState.FAULT
 
 
 def wall_clock(period: float = 0.001) -> Callable[[float], float]:

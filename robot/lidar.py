@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pybullet as p
 
+from robot.bullet import p
 from robot.sim import Simulator
 from vrmap.scan import Scan
 

@@ -12,9 +12,9 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-import pybullet as p
 import shapely
 
+from robot.bullet import p
 from robot.kinematics import URDF_PATH, WheelGeometry
 
 DT = 1.0 / 240.0

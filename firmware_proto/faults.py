@@ -1,0 +1,203 @@
+"""Fault injection for any `firmware_proto` transport: loss, delay, duplicates, corruption,
+bus-off; seeded, on an explicit clock.
+
+`FaultyTransport(inner, spec, seed, clock)` sits between the host (the wheel driver) and
+its transport. It damages **both directions as the host sees them**: every frame the host
+sends and every frame it receives, each with its own seeded draw. The controllers'
+transports are untouched, so on a shared bus one wrapper models a bad host link (cable,
+connector, adapter), which is where such faults usually are.
+
+Per frame, independently:
+
+- `loss` p: the frame is dropped.
+- `corrupt` p: one random bit is flipped. On CAN the CRC-15 rejects such a frame (a real
+  controller would then retransmit it; that is not modelled): it is dropped and counted.
+  On a serial transport the frame is re-encoded with `serial_framing`, one bit of its
+  wire bytes is flipped, and what a `FrameDecoder` makes of that is delivered: normally
+  nothing, because the CRC-16 (or COBS, length or id check) rejects it.
+- `dup` p: the frame is delivered twice.
+- `delay` D s: each delivered copy waits U[0, D] s on `clock`. A delayed frame comes out
+  at the first `send` or `recv` at or after its due time, so frames may be reordered.
+- `busoff` T s: from clock() >= T the bus is dead: `send` raises `BusOffError`, `recv`
+  returns nothing and queued frames are discarded.
+
+Same spec, seed and sequence of calls → the same faults. `counts` tallies what happened.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+
+import can
+import numpy as np
+
+from firmware_proto.serial_framing import ID_MASK, RTR_FLAG, FrameDecoder, encode_frame
+from firmware_proto.transport import Frame, SerialTransport, Transport
+
+
+class FaultSpecError(ValueError):
+    """A fault spec is unusable; the message is one line naming `--fault` and the key."""
+
+
+class BusOffError(can.CanOperationError):
+    """The bus went off (injected): the host can no longer send."""
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """Rates in [0, 1] per frame; `delay` s (jitter U[0, delay]); `busoff` s of clock time
+    from which the bus is dead, or None. The defaults inject nothing."""
+
+    loss: float = 0.0
+    delay: float = 0.0
+    dup: float = 0.0
+    corrupt: float = 0.0
+    busoff: float | None = None
+
+
+FAULT_STREAM = 0xFA17
+"""Mixed into the seed: faults draw from a stream of their own, not the one that
+default_rng(seed) gives, say, a simulator's sensor noise."""
+_RATES = ("loss", "dup", "corrupt")
+_KEYS = tuple(f.name for f in fields(FaultSpec))
+
+
+def parse_fault_spec(text: str) -> FaultSpec:
+    """Parse "key=value,key=value" (keys: loss, delay, dup, corrupt, busoff) into a FaultSpec.
+
+    Empty text means no faults. Raises FaultSpecError with a one-line message."""
+    values: dict[str, float] = {}
+    for item in filter(None, (part.strip() for part in text.split(","))):
+        key, sep, raw = (s.strip() for s in item.partition("="))
+        if key not in _KEYS:
+            raise FaultSpecError(f"--fault: unknown key {key!r} ({', '.join(_KEYS)})")
+        if not sep or not raw:
+            raise FaultSpecError(f"--fault: {key} needs a value ({key}=...)")
+        if key in values:
+            raise FaultSpecError(f"--fault: {key} given twice")
+        try:
+            value = float(raw)
+        except ValueError:
+            raise FaultSpecError(f"--fault: {key}: {raw!r} is not a number") from None
+        if key in _RATES and not 0.0 <= value <= 1.0:
+            raise FaultSpecError(f"--fault: {key} must be in [0, 1]")
+        if key not in _RATES and not (math.isfinite(value) and value >= 0.0):
+            raise FaultSpecError(f"--fault: {key} must be a time in seconds >= 0")
+        values[key] = value
+    return FaultSpec(**values)
+
+
+class FaultyTransport(Transport):
+    """`inner` with the faults of `spec` (a FaultSpec or its text) applied to both directions.
+
+    `clock()` returns the current time, s: the simulated clock in the simulator (delays and
+    bus-off then happen on simulated time), `time.monotonic` by default. `recv(timeout)`
+    waits at most `timeout` s for `inner`; a delayed frame is only handed out once due.
+    Closing closes `inner` (and so flushes its recording). Record on `inner` to log what
+    is actually on the wire.
+    """
+
+    def __init__(self, inner: Transport, spec: FaultSpec | str, seed: int = 0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.inner = inner
+        self.spec = parse_fault_spec(spec) if isinstance(spec, str) else spec
+        self.clock = clock
+        self.channel_name = inner.channel_name
+        self.counts: Counter[str] = Counter()
+        """Frames per event: tx, rx (offered), tx_lost, tx_dup, tx_corrupt (damaged),
+        tx_rejected (damage detected: dropped), tx_delayed, and the same with rx_."""
+        self._rng = np.random.default_rng([FAULT_STREAM, seed])
+        self._serial = isinstance(inner, SerialTransport)
+        self._seq = itertools.count()
+        self._tx: list = []  # heaps of (due s, order, frame)
+        self._rx: list = []
+
+    @property
+    def bus_off(self) -> bool:
+        """True once the injected bus-off time has come."""
+        return self.spec.busoff is not None and self.clock() >= self.spec.busoff
+
+    def _send(self, arbitration_id: int, data: bytes, rtr: bool, dlc: int) -> None:
+        if self.bus_off:
+            self._tx.clear()
+            raise BusOffError(f"bus off since t={self.spec.busoff:g} s (injected)")
+        for due, fid, payload, remote in self._fate("tx", arbitration_id, data, rtr):
+            item = (fid, payload, remote, dlc if remote else None)
+            heapq.heappush(self._tx, (due, next(self._seq), item))
+        self._release_tx()
+
+    def _recv(self, timeout: float | None) -> Frame | None:
+        self._release_tx()
+        self._drain_inner(0.0)
+        if not self._due(self._rx) and timeout != 0.0:
+            self._drain_inner(timeout)
+        if self.bus_off:
+            self._rx.clear()
+            return None
+        return heapq.heappop(self._rx)[2] if self._due(self._rx) else None
+
+    def _close(self) -> None:
+        self.inner.close()
+
+    def _drain_inner(self, timeout: float | None) -> None:
+        """Take every waiting frame from `inner` (after a wait of at most `timeout`)."""
+        frame = self.inner.recv(timeout)
+        while frame is not None:
+            if not self.bus_off:
+                for due, fid, payload, remote in self._fate("rx", frame.arbitration_id,
+                                                            frame.data, frame.is_remote):
+                    heapq.heappush(self._rx, (due, next(self._seq),
+                                              Frame(fid, payload, remote, frame.timestamp)))
+            frame = self.inner.recv(0.0)
+
+    def _fate(self, way: str, frame_id: int, data: bytes,
+              rtr: bool) -> list[tuple[float, int, bytes, bool]]:
+        """Draw one frame's faults: the (due time, id, data, rtr) of each copy that gets
+        through, counted in `counts` under `way` ("tx" or "rx")."""
+        spec, counts = self.spec, self.counts
+        lost, damaged, dup = self._rng.random(3)
+        counts[way] += 1
+        if lost < spec.loss:
+            counts[f"{way}_lost"] += 1
+            return []
+        copies = [(frame_id, data, rtr)]
+        if damaged < spec.corrupt:
+            counts[f"{way}_corrupt"] += 1
+            copies = self._damage(frame_id, data, rtr)
+            if not copies:
+                counts[f"{way}_rejected"] += 1
+        if copies and dup < spec.dup:
+            counts[f"{way}_dup"] += 1
+            copies *= 2
+        now, out = self.clock(), []
+        for copy in copies:
+            delay = float(self._rng.random()) * spec.delay
+            if delay > 0:
+                counts[f"{way}_delayed"] += 1
+            out.append((now + delay, *copy))
+        return out
+
+    def _damage(self, frame_id: int, data: bytes, rtr: bool) -> list[tuple[int, bytes, bool]]:
+        """What the receiver gets of a frame after one flipped bit: nothing on CAN (its CRC
+        rejects it); on serial whatever the framing lets through (normally nothing)."""
+        if not self._serial:
+            return []
+        body = bytearray(encode_frame(frame_id | (RTR_FLAG if rtr else 0), data)[:-1])
+        bit = int(self._rng.integers(len(body) * 8))
+        body[bit // 8] ^= 1 << (bit % 8)
+        return [(fid & ID_MASK, payload, bool(fid & RTR_FLAG))
+                for fid, payload in FrameDecoder().feed(bytes(body) + b"\x00")
+                if not (fid & RTR_FLAG and payload)]
+
+    def _due(self, queue: list) -> bool:
+        return bool(queue) and queue[0][0] <= self.clock()
+
+    def _release_tx(self) -> None:
+        while self._due(self._tx):
+            self.inner.send(*heapq.heappop(self._tx)[2])

@@ -1,0 +1,184 @@
+"""The assembled robot: navigator -> PhysicsBase -> wheel bus -> emulated controllers ->
+PyBullet, over virtual CAN and a pty; kinematic mode; the bus log; option errors."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from pathlib import Path
+
+import cantools
+import numpy as np
+import pytest
+
+from firmware_proto.controller import WheelController
+from firmware_proto.messages import DBC_PATH, AxisState
+from firmware_proto.motor import IdealMotor
+from firmware_proto.transport import open_transport
+from robot.stack import StackError, open_hardware_driver, open_stack
+from robot.world import load_world
+from vrmap.graphmap import GraphMap
+from vrmap.navigator import Navigator
+from vrmap.params import Params
+
+CLOSED_LOOP = AxisState.CLOSED_LOOP_CONTROL
+DEPOT = Path(__file__).resolve().parents[1].parent / "shared" / "maps" / "depot.yaml"
+
+
+def navigate(stack, goal):
+    return Navigator(stack.base, GraphMap(Params())).run(goal)
+
+
+def physics_lab_run(bus: str, tmp_path: Path) -> dict:
+    """One physics-mode lab run; what the tests below look at."""
+    log = tmp_path / f"{bus}.log"
+    with open_stack("lab", bus=bus, bus_log=log) as stack:
+        placed = []
+        set_pose = stack.sim.set_pose
+        stack.sim.set_pose = lambda *pose: (placed.append(pose), set_pose(*pose))
+        result = navigate(stack, stack.sim.world.goal)
+        return {"result": result, "pose": stack.sim.pose(), "placed": placed, "log": log}
+
+
+@pytest.fixture(scope="module")
+def virtual_run(tmp_path_factory):
+    return physics_lab_run("virtual", tmp_path_factory.mktemp("virtual"))
+
+
+@pytest.mark.parametrize("bus", ["virtual", "serial"])
+def test_physics_run_reaches_the_lab_goal_by_driving(bus, virtual_run, tmp_path):
+    run = virtual_run if bus == "virtual" else physics_lab_run(bus, tmp_path)
+    result = run["result"]
+    assert result.status == "reached", result.message
+    assert result.waypoints[-1] == result.goal
+    x, y, _ = run["pose"]
+    assert np.hypot(x - result.goal[0], y - result.goal[1]) < 0.05
+    assert run["placed"] == []  # the wheels moved it: the base was never placed
+    assert result.path_length_m > 5.1  # at least the straight line start -> goal
+
+
+def test_bus_log_decodes_with_the_dbc(virtual_run):
+    db = cantools.database.load_file(DBC_PATH)
+    known = {m.frame_id for m in db.messages}
+    closed_loop, moving = set(), 0
+    with open(virtual_run["log"]) as log:
+        for frame in cantools.logreader.Parser(log):
+            if frame.data is None or frame.frame_id not in known:
+                continue  # RTR requests carry no data
+            name = db.get_message_by_frame_id(frame.frame_id).name
+            values = db.decode_message(frame.frame_id, frame.data, decode_choices=False)
+            if name.endswith("_Heartbeat") and values["axis_state"] == CLOSED_LOOP:
+                closed_loop.add(name)
+            if name.endswith("_Set_Input_Vel") and values["vel"] != 0:
+                moving += 1
+    assert closed_loop == {"Axis0_Heartbeat", "Axis1_Heartbeat", "Axis2_Heartbeat"}
+    assert moving > 1000
+
+
+def test_bus_log_through_the_cantools_command_line(virtual_run):
+    head = "".join(virtual_run["log"].read_text().splitlines(keepends=True)[:200])
+    decoded = subprocess.run([sys.executable, "-m", "cantools", "decode", str(DBC_PATH)],
+                             input=head, capture_output=True, text=True, check=True).stdout
+    assert "Axis0_Set_Axis_State(" in decoded and "axis_state: CLOSED_LOOP_CONTROL" in decoded
+
+
+def test_same_seed_same_run(virtual_run, tmp_path):
+    again = physics_lab_run("virtual", tmp_path)
+    assert again["result"].waypoints == virtual_run["result"].waypoints
+    assert again["pose"] == virtual_run["pose"]
+
+
+def test_kinematic_mode_reaches_the_lab_goal():
+    with open_stack("lab", mode="kinematic") as stack:
+        assert stack.bus_log is None and stack.wheels is None
+        result = navigate(stack, stack.sim.world.goal)
+    assert result.status == "reached"
+
+
+def test_kinematic_mode_crosses_the_depot():
+    if not DEPOT.exists():
+        pytest.skip(f"{DEPOT} is absent")
+    world = load_world(str(DEPOT))
+    rho = Params().rho
+    xmin, ymin, xmax, ymax = world.bounds
+    free = [(x, y) for x in np.arange(xmin + 1, xmax, 1.0) for y in np.arange(ymin + 1, ymax, 1.0)
+            if world.is_free((x, y), rho)]
+    start, goal = min(free, key=sum), max(free, key=sum)
+    length, _ = world.shortest_path(start, goal, rho)
+    assert 25.0 < length < np.inf
+    with open_stack(world, mode="kinematic", start=start) as stack:
+        result = navigate(stack, goal)
+    assert result.status == "reached", result.message
+    assert length <= result.path_length_m < 2 * length
+
+
+def test_reset_places_the_robot_and_keeps_the_wheels_up():
+    with open_stack("lab") as stack:
+        assert stack.base.move_to(0.8, 1.85).status == "arrived"
+        stack.reset(0.45, 1.5, 0.0)
+        assert stack.sim.pose()[:2] == pytest.approx((0.45, 1.5), abs=1e-6)
+        assert stack.wheels.driver.ready
+        assert stack.base.move_to(0.8, 1.5).status == "arrived"
+
+
+def test_stacks_coexist_and_close_stops_the_wheels():
+    one, two = open_stack("lab"), open_stack("lab", bus="serial")
+    assert one.wheels.driver.ready and two.wheels.driver.ready
+    for stack in (one, two):
+        stack.close()
+        stack.close()  # idempotent
+        assert all(c.state is AxisState.IDLE for c in stack.wheels.controllers)
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"bus": "foo"},
+     "--bus: unknown bus 'foo' (virtual, socketcan, serial or a python-can interface)"),
+    ({"bus": "socketcan"},
+     "--bus: socketcan drives a real base; the simulator needs --bus virtual or serial"),
+    ({"bus": "udp_multicast"}, "--bus: udp_multicast refused"),
+    ({"bus": "serial", "channel": "/dev/ttyUSB7"}, "--channel: '/dev/ttyUSB7' is a real serial"),
+    ({"mode": "teleport"}, "--mode: unknown mode 'teleport' (physics or kinematic)"),
+    ({"fault": "lose=1"}, "--fault: unknown key 'lose'"),
+    ({"mode": "kinematic", "fault": "loss=0.1"}, "--fault: kinematic mode has no bus"),
+])
+def test_bad_options_are_one_line_stack_errors(options, message):
+    with pytest.raises(StackError) as err:
+        open_stack("lab", **options)
+    assert str(err.value).startswith(message) and "\n" not in str(err.value)
+
+
+def test_hardware_driver_rejects_a_bad_serial_url():
+    with pytest.raises(StackError, match=r"^--channel: cannot open 'nosuch://port': "):
+        open_hardware_driver("serial", "nosuch://port")
+    with pytest.raises(StackError, match="^--channel: --bus serial needs"):
+        open_hardware_driver("serial", None)
+
+
+def test_hardware_driver_starts_real_time_controllers():
+    """Controllers on their own thread stand in for real ones on a bus."""
+    channel = f"hw{uuid.uuid4().hex}"
+    controllers = [WheelController(open_transport("virtual", channel), IdealMotor(), node)
+                   for node in range(3)]
+    done = threading.Event()
+
+    def firmware() -> None:
+        while not done.is_set():
+            for controller in controllers:
+                controller.step(time.monotonic())
+            time.sleep(0.001)
+
+    thread = threading.Thread(target=firmware)
+    thread.start()
+    try:
+        driver = open_hardware_driver("virtual", channel, (0, 1, 2))
+        assert driver.ready
+        driver.shutdown()
+        driver.transport.close()
+    finally:
+        done.set()
+        thread.join()
+        for controller in controllers:
+            controller.transport.close()
