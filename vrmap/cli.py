@@ -5,13 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 
+from vrmap.commands.errors import CliError
 from vrmap.params import Params
 
 DEFAULTS = Params()
-
-
-class CliError(Exception):
-    """Bad input; the message is one line naming the file or option and the problem."""
 
 
 class Parser(argparse.ArgumentParser):

@@ -12,7 +12,7 @@ from pathlib import Path
 from robot.stack import StackError, open_stack
 from robot.world import World, WorldError, load_world
 from vrmap import mapfile
-from vrmap.cli import CliError
+from vrmap.commands.errors import CliError
 from vrmap.graphmap import GraphMap
 from vrmap.navigator import Navigator, RunResult
 from vrmap.params import Params

@@ -7,8 +7,8 @@ from pathlib import Path
 
 from robot.world import WorldError, load_world
 from vrmap import mapfile
-from vrmap.cli import CliError
 from vrmap.commands.common import atomic_path
+from vrmap.commands.errors import CliError
 from vrmap.plot import save_map_figure
 
 

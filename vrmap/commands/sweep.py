@@ -20,8 +20,8 @@ import numpy as np
 
 from robot.stack import open_stack
 from robot.world import World, load_world
-from vrmap.cli import CliError
 from vrmap.commands.common import atomic_path
+from vrmap.commands.errors import CliError
 from vrmap.graphmap import GraphMap
 from vrmap.navigator import Navigator
 from vrmap.params import Params

@@ -10,8 +10,8 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from vrmap.cli import CliError
 from vrmap.commands.common import atomic_path, check_point, drive_trial, world_from, write_outputs
+from vrmap.commands.errors import CliError
 from vrmap.graphmap import GraphMap
 from vrmap.params import Params
 

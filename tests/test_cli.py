@@ -1,0 +1,145 @@
+"""The `vrmap` command line as a user meets it: outputs, exit codes, one-line errors."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def vrmap(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "vrmap", *map(str, args)], cwd=cwd or ROOT,
+                          capture_output=True, text=True, timeout=600)
+
+
+def assert_bad_input(proc, *words):
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    for w in words:
+        assert w in lines[0], lines[0]
+
+
+def test_run_kinematic_reaches_the_lab_goal_and_writes_everything(tmp_path):
+    proc = vrmap("run", "--mode", "kinematic", "--out", tmp_path / "out", "--save-map",
+                 tmp_path / "saved.json")
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "out"
+    for name in ("result.json", "map.json", "run.png", "bus.log"):
+        assert (out / name).exists(), name
+    result = json.loads((out / "result.json").read_text())
+    assert result["status"] == "reached" and result["world"] == "lab"
+    assert result["waypoints"][-1] == result["goal"]
+    assert set(result["params"]) == {"rmin", "rmax", "rth", "rho", "depth", "m"}
+    assert "reached" in proc.stdout and "moves" in proc.stdout
+    assert (tmp_path / "saved.json").exists()
+    assert not list(out.glob(".*partial"))
+
+
+def test_same_seed_same_result_apart_from_timing(tmp_path):
+    docs = []
+    for k in range(2):
+        assert vrmap("run", "--mode", "kinematic", "--seed", 7, "--out", tmp_path / str(k)
+                     ).returncode == 0
+        doc = json.loads((tmp_path / str(k) / "result.json").read_text())
+        for timing in ("decision_ms", "wall_time_s"):
+            doc.pop(timing)
+        docs.append(doc)
+    assert docs[0] == docs[1]
+
+
+def test_a_saved_map_grows_on_the_next_run_and_is_not_re_expanded(tmp_path):
+    first = tmp_path / "a.json"
+    assert vrmap("run", "--mode", "kinematic", "--out", tmp_path / "1", "--save-map", first
+                 ).returncode == 0
+    before = json.loads(first.read_text())
+    proc = vrmap("run", "--mode", "kinematic", "--map", first, "--start", "5.5,0.5",
+                 "--goal", "0.45,0.45", "--out", tmp_path / "2", "--save-map", first)
+    assert proc.returncode == 0, proc.stderr
+    after = json.loads(first.read_text())
+    assert len(after["nodes"]) >= len(before["nodes"])
+    for old, new in zip(before["nodes"], after["nodes"], strict=False):
+        if old["visited"]:
+            assert new["cell"] == old["cell"]  # a visited node is never rebuilt
+
+
+def test_animate_writes_a_gif(tmp_path):
+    assert vrmap("run", "--mode", "kinematic", "--animate", "--out", tmp_path).returncode == 0
+    assert (tmp_path / "run.gif").read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+
+
+@pytest.fixture(scope="module")
+def bad_files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("bad")
+    (d / "broken.json").write_text('{"format": "vrmap-world/1", "bounds": [0, 0, 6')
+    (d / "notes.txt").write_text("hello")
+    (d / "badmap.json").write_text('{"format": "vrmap-map/1", "params": {}, "nodes": 3}')
+    return d
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--world", "nowhere.json"], ["--world", "nowhere.json"]),
+    (["--world", "{d}/broken.json"], ["--world", "broken.json", "line"]),
+    (["--world", "{d}/notes.txt"], ["--world", "notes.txt", "format"]),
+    (["--start", "7,1"], ["--start", "outside the bounds"]),
+    (["--start", "2.5,1.1"], ["--start", "inside an obstacle"]),
+    (["--goal", "3.6,1.5"], ["--goal", "inside an obstacle"]),
+    (["--start", "north"], ["--start", "X,Y"]),
+    (["--rmin", "0"], ["--rmin", "> 0"]),
+    (["--rmin", "5"], ["--rmin", "rmax"]),
+    (["--rth", "-0.1"], ["--rth", ">= 0"]),
+    (["--depth", "-1"], ["--depth", ">= 0"]),
+    (["--bus", "carrier-pigeon"], ["--bus", "carrier-pigeon"]),
+    (["--bus", "serial", "--channel", "/dev/does-not-exist"], ["--channel"]),
+    (["--map", "{d}/badmap.json"], ["--map", "badmap.json", "nodes"]),
+    (["--mode", "teleport"], ["--mode"]),
+])
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, bad_files, args, words):
+    out = tmp_path / "out"
+    proc = vrmap("run", *[a.format(d=bad_files) for a in args], "--out", out)
+    assert_bad_input(proc, *words)
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_show_and_check(tmp_path, bad_files):
+    assert vrmap("run", "--mode", "kinematic", "--out", tmp_path).returncode == 0
+    proc = vrmap("show", tmp_path / "map.json", "--out", tmp_path / "shown.png", "--geojson",
+                 tmp_path / "map.geojson")
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "shown.png").stat().st_size > 10_000
+    assert json.loads((tmp_path / "map.geojson").read_text())["type"] == "FeatureCollection"
+    ok = vrmap("check", tmp_path / "map.json")
+    assert ok.returncode == 0 and "ok" in ok.stdout
+    assert vrmap("check", "robot/worlds/lab.json").returncode == 0
+    assert_bad_input(vrmap("check", bad_files / "badmap.json"), "badmap.json", "nodes")
+    assert_bad_input(vrmap("check", bad_files / "broken.json"), "broken.json")
+
+
+def test_trials_take_the_short_way_on_the_third(tmp_path):
+    proc = vrmap("trials", "--mode", "kinematic", "--out", tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    res = [json.loads((tmp_path / f"trial-{i}" / "result.json").read_text()) for i in (1, 2, 3)]
+    assert all(r["status"] == "reached" for r in res)
+    assert res[2]["params"]["depth"] == 5
+    assert res[2]["path_length_m"] < res[0]["path_length_m"]
+    sys.path.insert(0, str(ROOT))
+    from robot.world import load_world
+
+    shortest, _ = load_world("lab").shortest_path(res[0]["start"], res[0]["goal"], 0.24)
+    assert res[2]["path_length_m"] <= 1.15 * shortest
+    assert "| 3 |" in (tmp_path / "trials.md").read_text()
+
+
+def test_sweep_writes_csv_and_markdown(tmp_path):
+    proc = vrmap("sweep", "--case", "1-2", "--case", "1-5", "--trials", 3, "--workers", 1,
+                 "--out", tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    rows = (tmp_path / "sweep.csv").read_text().splitlines()
+    assert rows[0] == "case,trials,successes,success_rate,mean_moves"
+    assert [r.split(",")[0] for r in rows[1:]] == ["1-2", "1-5"]
+    assert "paper success" in (tmp_path / "sweep.md").read_text()
+    assert_bad_input(vrmap("sweep", "--case", "9-9", "--out", tmp_path), "--case", "9-9")
