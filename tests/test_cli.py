@@ -40,6 +40,28 @@ def test_run_kinematic_reaches_the_lab_goal_and_writes_everything(tmp_path):
     assert not list(out.glob(".*partial"))
 
 
+def test_default_run_is_physics_over_virtual_can_with_a_decodable_bus_log(tmp_path):
+    import cantools
+
+    proc = vrmap("run", "--out", tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert result["status"] == "reached" and result["sim_time_s"] > 10
+    db = cantools.database.load_file(ROOT / "firmware_proto" / "odrive_cansimple.dbc")
+    states, setpoints = set(), 0
+    for line in (tmp_path / "bus.log").read_text().splitlines():
+        frame_id, _, data = line.split()[2].partition("#")
+        if data.startswith("R"):
+            continue
+        decoded = db.decode_message(int(frame_id, 16), bytes.fromhex(data))
+        name = db.get_message_by_frame_id(int(frame_id, 16)).name
+        if name.endswith("Heartbeat"):
+            states.add(str(decoded["axis_state"]))
+        if name.endswith("Set_Input_Vel") and abs(decoded["vel"]) > 0.1:
+            setpoints += 1
+    assert "CLOSED_LOOP_CONTROL" in states and setpoints > 100
+
+
 def test_same_seed_same_result_apart_from_timing(tmp_path):
     docs = []
     for k in range(2):

@@ -38,6 +38,7 @@ def write_json_atomic(path: str | Path, data: dict) -> None:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes it private; give it the usual mode
         with os.fdopen(fd, "w") as fh:
             json.dump(data, fh, separators=(",", ":"))
             fh.flush()
@@ -51,6 +52,12 @@ def write_json_atomic(path: str | Path, data: dict) -> None:
         os.fsync(dir_fd)
     finally:
         os.close(dir_fd)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def save(gmap: GraphMap, path: str | Path) -> None:

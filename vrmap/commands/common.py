@@ -69,7 +69,7 @@ def load_map(path: str) -> GraphMap:
 @contextlib.contextmanager
 def atomic_path(path: Path) -> Iterator[Path]:
     """A temporary path beside `path`, renamed onto it if the block succeeds."""
-    tmp = path.with_name(f".{path.name}.partial")
+    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")  # the suffix picks the format
     try:
         yield tmp
         os.replace(tmp, path)
