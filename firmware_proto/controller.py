@@ -75,7 +75,7 @@ class WheelController:
     RTR requests of Heartbeat, Get_Error and Get_Encoder_Estimates. Other commands and
     malformed frames are ignored and counted in `rx_ignored`.
 
-    Fault hooks for tests: `silent` (send nothing, keep running) and `inject_error`.
+    Fault hooks: `silent` (send nothing, keep running), `inject_error` and `reboot`.
     """
 
     def __init__(self, transport: Transport, motor: MotorLike, node_id: int,
@@ -124,6 +124,17 @@ class WheelController:
         """Raise error flags `code` as the hardware would: disarm with that reason."""
         self.active_errors |= code
         self._disarm(code)
+
+    def reboot(self, now: float, boot_time: float = 0.5) -> None:
+        """Power-cycle: forget state and errors, motor off, silent for `boot_time` s, then
+        back in IDLE with heartbeats (the host must arm it again)."""
+        self.state = AxisState.IDLE
+        self.active_errors = self.disarm_reason = 0
+        self.input_vel = self.vel_setpoint = 0.0
+        self.motor.set_velocity(0.0, 0.0)
+        self._next_heartbeat = self._next_encoder = now + boot_time
+        while self.transport.recv(0.0) is not None:  # frames sent while it was down are lost
+            pass
 
     def step(self, now: float) -> None:
         """Run the firmware loop once at time `now`, s."""

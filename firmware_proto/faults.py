@@ -21,6 +21,11 @@ Per frame, independently:
 - `busoff` T s: from clock() >= T the bus is dead: `send` raises `BusOffError`, `recv`
   returns nothing and queued frames are discarded.
 
+Controller faults, `NODE@T` (node id, time s on the clock), applied by `ControllerFaults`
+to the emulated controllers: `silent` (it stops sending anything, keeps running),
+`axis_error` (it disarms with MOTOR_OVER_TEMP, as a hot motor would), `reboot` (it
+power-cycles: IDLE, silent for 0.5 s, then heartbeats again).
+
 Same spec, seed and sequence of calls → the same faults. `counts` tallies what happened.
 """
 
@@ -37,6 +42,7 @@ from dataclasses import dataclass, fields
 import can
 import numpy as np
 
+from firmware_proto.messages import ODriveError
 from firmware_proto.serial_framing import ID_MASK, RTR_FLAG, FrameDecoder, encode_frame
 from firmware_proto.transport import Frame, SerialTransport, Transport
 
@@ -59,19 +65,33 @@ class FaultSpec:
     dup: float = 0.0
     corrupt: float = 0.0
     busoff: float | None = None
+    silent: tuple[int, float] | None = None
+    axis_error: tuple[int, float] | None = None
+    reboot: tuple[int, float] | None = None
+
+    def events(self) -> list[tuple[str, int, float]]:
+        """The controller faults as (kind, node, time), in time order."""
+        return sorted(((k, *getattr(self, k)) for k in _EVENTS if getattr(self, k)),
+                      key=lambda e: e[2])
+
+    @property
+    def on_bus(self) -> bool:
+        """True if any fault acts on the host's transport."""
+        return (self.loss, self.delay, self.dup, self.corrupt, self.busoff) != (0, 0, 0, 0, None)
 
 
 FAULT_STREAM = 0xFA17
 """Mixed into the seed: faults draw from a stream of their own, not the one that
 default_rng(seed) gives, say, a simulator's sensor noise."""
 _RATES = ("loss", "dup", "corrupt")
+_EVENTS = ("silent", "axis_error", "reboot")
 _KEYS = tuple(f.name for f in fields(FaultSpec))
 
 
 def parse_fault_spec(text: str) -> FaultSpec:
-    """Parse "key=value,key=value" (keys: loss, delay, dup, corrupt, busoff) into a FaultSpec.
-
-    Empty text means no faults. Raises FaultSpecError with a one-line message."""
+    """Parse "key=value,..." (loss, delay, dup, corrupt, busoff; silent, axis_error, reboot
+    as NODE@T) into a FaultSpec. Empty text means no faults. Raises FaultSpecError with a
+    one-line message."""
     values: dict[str, float] = {}
     for item in filter(None, (part.strip() for part in text.split(","))):
         key, sep, raw = (s.strip() for s in item.partition("="))
@@ -81,6 +101,9 @@ def parse_fault_spec(text: str) -> FaultSpec:
             raise FaultSpecError(f"--fault: {key} needs a value ({key}=...)")
         if key in values:
             raise FaultSpecError(f"--fault: {key} given twice")
+        if key in _EVENTS:
+            values[key] = _node_at(key, raw)
+            continue
         try:
             value = float(raw)
         except ValueError:
@@ -91,6 +114,42 @@ def parse_fault_spec(text: str) -> FaultSpec:
             raise FaultSpecError(f"--fault: {key} must be a time in seconds >= 0")
         values[key] = value
     return FaultSpec(**values)
+
+
+def _node_at(key: str, raw: str) -> tuple[int, float]:
+    node, sep, when = raw.partition("@")
+    try:
+        parsed = int(node), float(when)
+    except ValueError:
+        parsed = None
+    if not sep or parsed is None or parsed[0] < 0 or not (math.isfinite(parsed[1])
+                                                          and parsed[1] >= 0):
+        raise FaultSpecError(f"--fault: {key} needs NODE@SECONDS, e.g. {key}=1@20, got {raw!r}")
+    return parsed
+
+
+class ControllerFaults:
+    """Applies a spec's controller faults to emulated controllers at their times; step it
+    with the controllers (same clock)."""
+
+    def __init__(self, spec: FaultSpec, controllers) -> None:
+        self.pending = spec.events()
+        self.by_node = {c.node_id: c for c in controllers}
+        missing = sorted({node for _, node, _ in self.pending} - set(self.by_node))
+        if missing:
+            raise FaultSpecError(f"--fault: no wheel controller has node id {missing[0]} "
+                                 f"(nodes {sorted(self.by_node)})")
+
+    def step(self, now: float) -> None:
+        while self.pending and self.pending[0][2] <= now:
+            kind, node, _ = self.pending.pop(0)
+            controller = self.by_node[node]
+            if kind == "silent":
+                controller.silent = True
+            elif kind == "axis_error":
+                controller.inject_error(ODriveError.MOTOR_OVER_TEMP)
+            else:
+                controller.reboot(now)
 
 
 class FaultyTransport(Transport):

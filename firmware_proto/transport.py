@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from abc import ABC, abstractmethod
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,6 +43,7 @@ class Transport(ABC):
 
     channel_name = ""
     _log: can.io.generic.MessageWriter | None = None
+    _log_clock = staticmethod(time.time)
 
     @abstractmethod
     def _send(self, arbitration_id: int, data: bytes, rtr: bool, dlc: int) -> None: ...
@@ -61,19 +63,21 @@ class Transport(ABC):
             raise ValueError("an RTR frame carries no data")
         dlc = (0 if rtr else len(data)) if dlc is None else dlc
         self._send(arbitration_id, data, rtr, dlc)
-        self._record(arbitration_id, data, rtr, dlc, time.time(), is_rx=False)
+        self._record(arbitration_id, data, rtr, dlc, is_rx=False)
 
     def recv(self, timeout: float | None = 0.0) -> Frame | None:
         """The next received frame, or None after `timeout` s (0: poll, None: wait)."""
         frame = self._recv(timeout)
         if frame is not None:
             self._record(frame.arbitration_id, frame.data, frame.is_remote,
-                         len(frame.data), frame.timestamp, is_rx=True)
+                         len(frame.data), is_rx=True)
         return frame
 
-    def record(self, path: str | Path) -> None:
-        """Append every frame sent or received from now on to `path` (candump for .log)."""
+    def record(self, path: str | Path, clock: Callable[[], float] = time.time) -> None:
+        """Append every frame sent or received from now on to `path` (candump for .log),
+        stamped with `clock()` s (the simulated clock in the simulator)."""
         self._log = can.Logger(str(path))
+        self._log_clock = clock
 
     def close(self) -> None:
         """Release the bus or port and flush the recording."""
@@ -83,11 +87,11 @@ class Transport(ABC):
             self._log = None
 
     def _record(self, arbitration_id: int, data: bytes, rtr: bool, dlc: int,
-                timestamp: float, is_rx: bool) -> None:
+                is_rx: bool) -> None:
         if self._log is not None:
             self._log(can.Message(arbitration_id=arbitration_id, data=data,
                                   is_remote_frame=rtr, dlc=dlc, is_extended_id=False,
-                                  timestamp=timestamp, channel=self.channel_name,
+                                  timestamp=self._log_clock(), channel=self.channel_name,
                                   is_rx=is_rx))
 
     def __enter__(self) -> Transport:

@@ -304,7 +304,8 @@ def wall_clock(period: float = 0.001) -> Callable[[float], float]:
 
 class BusWheels:
     """`robot.wheels.Wheels` over a WheelDriver; in simulation it also steps the emulated
-    `controllers` (driver tick -> bus -> controllers step -> motors) on each tick."""
+    `controllers` (driver tick -> bus -> controllers step -> motors) on each tick, and
+    anything else with `step(now)` that acts on them (scheduled controller faults)."""
 
     def __init__(self, driver: WheelDriver,
                  controllers: Sequence[WheelController] = ()) -> None:

@@ -26,9 +26,9 @@ to the driver's side of the bus (both directions) on the simulated clock.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
-import uuid
 from collections.abc import Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass, field
@@ -38,7 +38,13 @@ import can
 import numpy as np
 
 from firmware_proto.controller import ControllerConfig, WheelController
-from firmware_proto.faults import FaultSpec, FaultSpecError, FaultyTransport, parse_fault_spec
+from firmware_proto.faults import (
+    ControllerFaults,
+    FaultSpec,
+    FaultSpecError,
+    FaultyTransport,
+    parse_fault_spec,
+)
 from firmware_proto.hub import SerialHub
 from firmware_proto.ptylink import PtyLink
 from firmware_proto.transport import (
@@ -73,6 +79,10 @@ STARTUP_TIMEOUT = 0.3
 """s per start-up attempt: three heartbeat periods."""
 CURRENT_LIMIT = 10.0
 """A sent to every controller; with the torque constant below it gives the URDF's effort."""
+_VIRTUAL_CHANNELS = itertools.count()
+"""Virtual buses are in-process: a counter keeps coexisting stacks apart, deterministically."""
+
+
 class StackError(ValueError):
     """An option combination cannot be built; one line naming the option (--bus, ...)."""
 
@@ -138,11 +148,17 @@ def open_stack(world: World | str, *, mode: str = "physics", bus: str = "virtual
         host, ports = _sim_bus(bus, channel, nodes, resources)
         log = Path(bus_log) if bus_log is not None else None
         if log is not None:
-            host.record(log)
-        if spec is not None:
+            host.record(log, clock=lambda: sim.time)
+        if spec is not None and spec.on_bus:
             host = FaultyTransport(host, spec, seed, clock=lambda: sim.time)
-        wheels = BusWheels(_driver(host, nodes, sim.geometry.max_speed),
-                               _controllers(ports, sim, nodes))
+        controllers = _controllers(ports, sim, nodes)
+        emulated: list = list(controllers)
+        if spec is not None and spec.events():
+            try:
+                emulated.append(ControllerFaults(spec, controllers))
+            except FaultSpecError as exc:
+                raise StackError(str(exc)) from None
+        wheels = BusWheels(_driver(host, nodes, sim.geometry.max_speed), emulated)
         resources.callback(wheels.stop)
         _bring_up(wheels, sim)
         base = PhysicsBase(sim, lidar, wheels)
@@ -220,7 +236,7 @@ def _sim_bus(bus: str, channel: str | None, nodes: Sequence[int],
         hub = SerialHub(SerialTransport(link.device))
         resources.callback(hub.close)
         return host, [hub.port(node) for node in nodes]
-    name = channel or f"vrmap{uuid.uuid4().hex}"
+    name = channel or f"vrmap{next(_VIRTUAL_CHANNELS)}"
     host = resources.enter_context(open_transport("virtual", name))
     return host, [resources.enter_context(open_transport("virtual", name)) for _ in nodes]
 

@@ -60,7 +60,8 @@ def send_n(faulty: FaultyTransport, n: int = N) -> None:
 
 
 @pytest.mark.parametrize("text, message", [
-    ("lose=0.1", "--fault: unknown key 'lose' (loss, delay, dup, corrupt, busoff)"),
+    ("lose=0.1", "--fault: unknown key 'lose' (loss, delay, dup, corrupt, busoff, silent, "
+                 "axis_error, reboot)"),
     ("loss=1.5", "--fault: loss must be in [0, 1]"),
     ("dup=-0.1", "--fault: dup must be in [0, 1]"),
     ("delay=-1", "--fault: delay must be a time in seconds >= 0"),

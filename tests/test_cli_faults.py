@@ -1,0 +1,71 @@
+"""Faults through the whole command line: the robot stops, the program does not crash, the
+map built so far is saved (SPEC issue 7)."""
+
+import json
+
+import cantools
+import pytest
+
+from tests.test_cli import ROOT, vrmap
+from vrmap import mapfile
+
+DBC = cantools.database.load_file(ROOT / "firmware_proto" / "odrive_cansimple.dbc")
+
+
+def frames(log):
+    """(t, node, message name, decoded values) of every data frame in a candump log."""
+    for line in log.read_text().splitlines():
+        stamp, _, frame = line.split()[:3]
+        fid, _, data = frame.partition("#")
+        if data.startswith("R"):
+            continue
+        msg = DBC.get_message_by_frame_id(int(fid, 16))
+        yield (float(stamp.strip("()")), int(fid, 16) >> 5, msg.name.split("_", 1)[1],
+               msg.decode(bytes.fromhex(data), decode_choices=False))
+
+
+def run_with(fault, out):
+    proc = vrmap("run", "--fault", fault, "--out", out)
+    assert proc.returncode == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    result = json.loads((out / "result.json").read_text())
+    assert result["status"] == "fault"
+    gmap = mapfile.load(out / "map.json")  # the map built so far, complete
+    assert gmap.visited[: gmap.n].sum() >= 1
+    return result, list(frames(out / "bus.log"))
+
+
+def test_a_silent_controller_stops_every_wheel_within_three_heartbeats(tmp_path):
+    result, log = run_with("silent=1@6", tmp_path)
+    assert "node 1" in result["message"] and "silent" in result["message"]
+    last_heard = max(t for t, node, name, _ in log
+                     if node == 1 and name in ("Heartbeat", "Get_Encoder_Estimates"))
+    idle = min(t for t, node, name, v in log if name == "Set_Axis_State" and t > last_heard
+               and v["requested_state"] == 1)
+    # from detection on, every setpoint is zero, and IDLE follows for all nodes
+    after = [(t, node, v["vel"]) for t, node, name, v in log
+             if name == "Set_Input_Vel" and t > last_heard + 0.3 + 0.011]
+    assert after and all(vel == 0.0 for _, _, vel in after)
+    first_zero = min(t for t, _, _ in after)
+    assert first_zero - last_heard <= 3 * 0.1 + 0.02  # three heartbeat periods (+ one tick)
+    assert {node for t, node, name, v in log if name == "Set_Axis_State" and t >= idle
+            and v["requested_state"] == 1} == {0, 1, 2}
+
+
+@pytest.mark.parametrize("fault, words", [
+    ("busoff=6", ["bus off"]),
+    ("axis_error=2@6", ["node 2", "MOTOR_OVER_TEMP"]),
+    ("reboot=0@6", ["node 0"]),  # silent while it boots (0.5 s): caught before it is back
+])
+def test_bus_off_axis_errors_and_reboots_end_the_run_as_fault(tmp_path, fault, words):
+    result, _ = run_with(fault, tmp_path)
+    for w in words:
+        assert w in result["message"], result["message"]
+
+
+def test_bad_fault_specs_are_bad_input(tmp_path):
+    for spec, word in (("lose=0.1", "lose"), ("silent=7@1", "node id 7"),
+                       ("loss=2", "loss")):
+        proc = vrmap("run", "--fault", spec, "--out", tmp_path)
+        assert proc.returncode == 2 and word in proc.stderr and "Traceback" not in proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1
