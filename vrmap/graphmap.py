@@ -18,6 +18,11 @@ from vrmap.spatial import GridIndex
 GOAL = -1
 START_TOLERANCE = 0.02
 """A trial starting this close to an existing node starts from that node, m."""
+INSET_SHARE = 0.2
+"""A proposal is pulled in by `inset` but at most this share of its distance [ours; SPEC
+said half]: with half, a node proposed by a cell smaller than 2*inset lands so deep in it
+that its own cell lies inside its parent's, A-3 leaves it nothing to propose, and with a
+tiny rmin the robot stalls along walls."""
 LINK_TOLERANCE = 1e-9
 """Relative slack in rule B's coverage test, for rounding only."""
 
@@ -225,7 +230,7 @@ class GraphMap:
         v = boundary - center
         r = np.hypot(v[:, 0], v[:, 1])
         with np.errstate(invalid="ignore", divide="ignore"):
-            scale = np.where(r > 0, (r - np.minimum(self.params.inset, r / 2)) / r, 0.0)
+            scale = np.where(r > 0, (r - np.minimum(self.params.inset, r * INSET_SHARE)) / r, 0.0)
         pts = center + v * scale[:, None]
         merge = self.params.merge
         reach = float(r.max()) + merge
