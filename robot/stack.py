@@ -64,6 +64,7 @@ from robot.drive import (
     WheelDriver,
     wall_clock,
 )
+from robot.kinematics import URDF_PATH
 from robot.lidar import Lidar
 from robot.sim import Simulator
 from robot.world import World, load_world
@@ -99,10 +100,14 @@ class Stack:
     """Physics mode: the driver and the emulated controllers; else None."""
     _resources: ExitStack = field(default_factory=ExitStack, repr=False)
 
-    def reset(self, x: float, y: float, yaw: float = 0.0) -> None:
+    def reset(self, x: float, y: float, yaw: float = 0.0, seed=None) -> None:
         """Between trials: place the robot at (x, y, yaw) (map frame, m, rad; simulator
         only), zero the wheels and keep the bus up (restart the driver if it faulted).
-        Raises DriveError if the wheels do not come back."""
+        `seed` (anything numpy's default_rng takes) restarts the sensor noise, so a trial
+        scans the same whatever ran before it. Raises DriveError if the wheels do not
+        come back."""
+        if seed is not None and self.sim is not None:
+            self.sim.rng = np.random.default_rng(seed)
         if self.wheels is not None:
             self.wheels.command(np.zeros(len(self.wheels.driver.config.node_ids)))
         if self.sim is not None:
@@ -126,10 +131,12 @@ class Stack:
 def open_stack(world: World | str, *, mode: str = "physics", bus: str = "virtual",
                channel: str | None = None, seed: int = 0, fault: str | None = None,
                gui: bool = False, bus_log: Path | str | None = None,
-               start: tuple[float, float] | None = None) -> Stack:
+               start: tuple[float, float] | None = None,
+               urdf: Path | str = URDF_PATH) -> Stack:
     """Build the simulated robot in `world` (a World or a load_world spec) at `start`
-    (default world.start, yaw 0). In physics mode the wheels are up (closed loop) on
-    return. Raises StackError for a bad option, DriveError if the wheels do not start."""
+    (default world.start, yaw 0), the robot model `urdf`. In physics mode the wheels are
+    up (closed loop) on return. Raises StackError for a bad option, DriveError if the
+    wheels do not start."""
     if mode not in MODES:
         raise StackError(f"--mode: unknown mode {mode!r} ({' or '.join(MODES)})")
     _check_sim_bus(bus, channel)
@@ -139,7 +146,7 @@ def open_stack(world: World | str, *, mode: str = "physics", bus: str = "virtual
     world = load_world(world) if isinstance(world, str) else world
     resources = ExitStack()
     try:
-        sim = Simulator(world, gui=gui, seed=seed, start=start)
+        sim = Simulator(world, gui=gui, seed=seed, urdf=urdf, start=start)
         resources.callback(sim.close)
         lidar = Lidar(sim)
         if mode == "kinematic":

@@ -45,7 +45,8 @@ CASES = {
     "2-2": Case((0.5, 1.0), (0.5, 1.0), 92, ""),
     "2-3": Case((0.5, 1.0), (1.0, 1.5), 71, ""),
 }
-MAX_MOVES = 400
+MAX_MOVES = 2000
+"""Tiny rmin makes millimetre links: RTA* then needs many moves to climb out of a dead end."""
 
 
 def main(args) -> int:
@@ -81,10 +82,16 @@ def main(args) -> int:
     return 0
 
 
+MARGIN = 0.05
+"""Starts and goals keep this much more than rho from obstacles, m: a goal 1 cm from a
+C-obstacle is inside no cell once range noise (0.01 m) and beam sampling have their say."""
+
+
 def start_goal_pairs(world: World, n: int, seed: int) -> list[tuple]:
-    """n seeded (start, goal) pairs in free C-space on opposite sides of the wall."""
+    """n seeded (start, goal) pairs in free C-space (with MARGIN) on opposite sides of
+    the wall."""
     rng = np.random.default_rng([seed, 0])
-    rho = Params().rho
+    rho = Params().rho + MARGIN
     left, right = world.extra["sweep_sides"]
 
     def sample(box):
@@ -120,7 +127,7 @@ def run_one(task) -> tuple[str, int, bool, int]:
     if mode not in _stacks:
         _stacks[mode] = open_stack(world, mode=mode, seed=seed, start=start)
     stack = _stacks[mode]
-    stack.reset(*start)
+    stack.reset(*start, seed=[seed, int(case.replace("-", "")), i])  # same noise, any worker
     gmap = GraphMap(Params(rmin=rmin, rth=rth, max_moves=MAX_MOVES))
     result = Navigator(stack.base, gmap).run(goal)
     return case, i, result.reached, result.moves
