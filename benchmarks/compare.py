@@ -1,0 +1,180 @@
+"""vrmap against the baselines a user would pick instead, side by side on the same runs.
+
+Run: python -m benchmarks.compare [--quick] [--workers N]
+
+Every contender drives the same simulated robot (KinematicBase: PyBullet rays, the robot
+placed at each target) in the same worlds, from the same seeded start/goal pairs, with the
+same sensor noise seed per pair. Prints the tables and writes benchmarks/results.md and the
+per-run records to benchmarks/results-runs.csv.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime
+import multiprocessing
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pybullet
+
+from benchmarks import contenders as C
+from benchmarks.pairs import END_MARGIN, PASSAGE_MARGIN, WORLDS, Pair, WorldSpec, make_pairs
+from benchmarks.report import paired_table, summary_table
+
+HERE = Path(__file__).resolve().parent
+QUICK = {"worlds": tuple(w.key for w in WORLDS), "pairs": 5}
+FULL = {"worlds": tuple(w.key for w in WORLDS), "pairs": 20}
+
+_setups: dict[str, C.Setup] = {}
+"""Per worker process: one simulator per world, reused across runs."""
+
+
+def _pairs_task(args: tuple[WorldSpec, int]) -> tuple[str, list[Pair]]:
+    ws, count = args
+    return ws.key, make_pairs(ws, count)
+
+
+def _run_task(args: tuple[WorldSpec, Pair, str]) -> C.Record:
+    ws, pair, name = args
+    if ws.key not in _setups:
+        _setups[ws.key] = C.Setup(ws.key, ws.load(), pair.start)
+    return C.run(_setups[ws.key], pair, name)
+
+
+def machine() -> list[str]:
+    """Lines describing this machine and software."""
+    model = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return [
+        f"- machine: {os.cpu_count()} CPUs (nproc), {model}, {platform.platform()}",
+        f"- python {platform.python_version()}, numpy {np.__version__}, "
+        f"pybullet API {pybullet.getAPIVersion()}",
+    ]
+
+
+def notes(worlds: list[WorldSpec], count: int) -> str:
+    """The method section of results.md."""
+    listed = ", ".join(
+        f"`{w.key}` ({w.spec}" + (f", {w.cell_size} m/cell)" if w.spec.endswith(".map") else ")")
+        for w in worlds)
+    maze = [w for w in worlds if w.max_path != float("inf")]
+    restricted = "".join(
+        f" In `{w.key}` pairs are restricted to an optimum of {w.min_path:g}-{w.max_path:g} m "
+        f"(goal drawn among cells an 8-connected wavefront from the start reaches within "
+        f"{w.max_path:g} m), so runs finish." for w in maze)
+    return f"""## Method
+
+- Worlds: {listed}.
+- {count} seeded start/goal pairs per world: both ends free for a disk of rho + {END_MARGIN} m
+  (rho = 0.24 m; a 5 cm grid may grow an obstacle by one cell more than rho), connected for
+  rho + {PASSAGE_MARGIN} m (so no pair hinges on a C-space passage a few mm wide), optimum
+  (for rho) at least 2 m.{restricted}
+- Same robot, sensor and noise seed for every contender on a pair: the simulator's two 240°
+  LRFs (1334 beams, 4 m, σ = 1 cm), KinematicBase (the robot is placed at each target).
+- Contenders: `vrmap` = Params() (rmin 0.3, rmax 4.0, rth 0.04, depth 0); `uniform-0.3` and
+  `uniform-1.2` = the same method with rmin = rmax fixed; `dstar-lite` = D* Lite (optimized,
+  km + binary heap with lazy deletion) on a {C.GRID_CELL} m 8-connected occupancy grid over
+  the room's bounds, obstacles grown by rho (cells whose centre is within rho of an occupied
+  cell's square), unknown = free, no corner cutting, integer costs; grid updated from the same
+  scans (vectorised ray sampling at half-cell spacing; inflation only around newly occupied
+  cells), {C.LEG_M} m legs between rescans (string-pulled), a leg ends before a cell no
+  scan has seen; `optimum` = World.shortest_path on the known map (visibility graph).
+- Budgets: {C.MOVE_BUDGET} moves (graph maps: node moves; D* Lite: legs) and
+  {C.CPU_BUDGET_S:g} s planning CPU per run; a budget-out is a failure (`step_limit`,
+  `budget`). A run succeeds when it reaches the goal and the driven track keeps the robot's
+  0.21 m disk clear of the true obstacles (else `collision`).
+- moves: vrmap node moves; D* Lite rescans (= legs, each followed by a plan repair);
+  optimum: path legs. moves and path / optimum are over successful runs; CPU, CPU per move,
+  map elements and memory over all runs.
+- Planning CPU: process CPU time of the run minus the time spent inside the base's `scan`
+  and `move_to` (PyBullet ray casting and placing the robot, shared by all contenders). It
+  includes building the map from scans (vrmap: free distance, cells, rules A/B; D* Lite: the
+  occupancy update, inflation, plan repair, path extraction). Optimum: the search only.
+- Map elements: graph maps nodes + links; D* Lite the grid's cells over the bounds (all are
+  allocated and hold g, rhs, occupancy and C-space); optimum: C-obstacle polygon vertices.
+- Map memory: `benchmarks.memory.deep_sizeof` of what the method keeps between decisions:
+  `sys.getsizeof` of every distinct reachable object (numpy arrays report their buffers;
+  shared objects once; allocator overhead ignored). vrmap: the GraphMap less the rows its
+  per-node arrays reserve for growth (every node's row holds m = 1000 free-distance samples,
+  8 kB, so nodes dominate); D* Lite: occupancy and C-space grids plus g, rhs (Python
+  lists, 8 bytes a slot) and the open list; optimum: 16 bytes per vertex.
+"""
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.compare", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true",
+                        help=f"{QUICK['pairs']} pairs per world instead of {FULL['pairs']}")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--out", type=Path, default=HERE / "results.md")
+    args = parser.parse_args(argv)
+    setting = QUICK if args.quick else FULL
+    worlds = [w for w in WORLDS if w.key in setting["worlds"]]
+    names = list(C.CONTENDERS)
+    command = "python -m benchmarks.compare " + " ".join(argv if argv is not None else sys.argv[1:])
+    started = datetime.datetime.now(datetime.UTC)
+    t0 = time.perf_counter()
+    for w in worlds:
+        if w.max_path != float("inf"):
+            print(f"{w.key}: pairs restricted to an optimum of {w.min_path:g}-{w.max_path:g} m "
+                  "so runs finish", flush=True)
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(args.workers) as pool:
+        pairs = dict(pool.map(_pairs_task, [(w, setting["pairs"]) for w in worlds]))
+        print(f"pairs drawn in {time.perf_counter() - t0:.0f} s", flush=True)
+        tasks = [(w, p, n) for w in worlds for p in pairs[w.key] for n in names]
+        records = []
+        for i, rec in enumerate(pool.imap_unordered(_run_task, tasks), 1):
+            records.append(rec)
+            if i % 25 == 0 or i == len(tasks):
+                print(f"  {i}/{len(tasks)} runs, {time.perf_counter() - t0:.0f} s", flush=True)
+    records.sort(key=lambda r: (r.world, r.pair, names.index(r.contender)))
+    wall = time.perf_counter() - t0
+    keys = [w.key for w in worlds]
+    table = summary_table(records, keys, names)
+    paired = paired_table(records, keys)
+    print(table, "\n", paired, sep="\n")
+    text = "\n".join([
+        "# vrmap against the baselines",
+        "",
+        f"- command: `{command.strip()}` ({args.workers} workers), {wall / 60:.1f} min wall",
+        f"- date: {started:%Y-%m-%d %H:%M} UTC",
+        *machine(),
+        "",
+        "## Per world and contender",
+        "",
+        table,
+        "",
+        "## vrmap against D* Lite on the same runs",
+        "",
+        "Medians of per-pair ratios over the pairs both reached. Goals: D* Lite / vrmap "
+        "planning CPU >= 20x and map elements >= 100x at the same success rate.",
+        "",
+        paired,
+        "",
+        notes(worlds, setting["pairs"]),
+    ])
+    args.out.write_text(text)
+    runs_csv = args.out.with_name(args.out.stem + "-runs.csv")
+    with runs_csv.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(records[0].to_dict()))
+        writer.writeheader()
+        writer.writerows(r.to_dict() for r in records)
+    print(f"\nwrote {args.out} and {runs_csv} ({wall / 60:.1f} min)")
+
+
+if __name__ == "__main__":
+    main()

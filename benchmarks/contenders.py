@@ -1,0 +1,159 @@
+"""The contenders of the comparison, each run once on one world and start/goal pair.
+
+All robot contenders drive a KinematicBase (PyBullet rays, robot placed at each target)
+through a MeteredBase, so the simulator's ray casting is excluded from their CPU figures.
+A run succeeds when it reaches the goal and its driven track keeps the robot's disk
+(ROBOT_RADIUS) clear of every obstacle and wall of the true world.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from benchmarks.gridnav import GridNavigator
+from benchmarks.memory import deep_sizeof
+from benchmarks.metered import BudgetExceeded, MeteredBase
+from benchmarks.occupancy import OccupancyGrid
+from benchmarks.pairs import Pair
+from robot.bases import KinematicBase
+from robot.lidar import Lidar
+from robot.sim import Simulator
+from robot.world import World
+from vrmap.graphmap import GraphMap
+from vrmap.navigator import Navigator
+from vrmap.params import ROBOT_RADIUS, Params
+
+MOVE_BUDGET = 1000
+"""Moves (vrmap: node moves; D* Lite: legs) a run may use."""
+CPU_BUDGET_S = 60.0
+"""Planning CPU seconds a run may use."""
+GRID_CELL = 0.05
+"""D* Lite occupancy cell, m."""
+LEG_M = 0.5
+"""D* Lite drives this far along its plan between rescans, m."""
+
+CONTENDERS = {
+    "vrmap": Params(max_moves=MOVE_BUDGET),
+    "uniform-0.3": Params(rmin=0.3, rmax=0.3, max_moves=MOVE_BUDGET),
+    "uniform-1.2": Params(rmin=1.2, rmax=1.2, max_moves=MOVE_BUDGET),
+    "dstar-lite": None,
+    "optimum": None,
+}
+"""Contender name -> vrmap Params (graph-map contenders) or None."""
+
+
+@dataclass
+class Record:
+    """One run. status: reached | unreachable | step_limit | budget | fault | collision.
+    moves: node moves (graph maps), rescans (D* Lite: one per leg, each followed by a plan
+    repair), path legs (optimum). path_m: driven (optimum: its length), m. optimum_m: the
+    pair's known-map optimum, m. cpu_s: planning CPU, s. elements: nodes + links, grid
+    cells, or C-obstacle polygon vertices. memory_b: bytes the method keeps (see
+    benchmarks.memory). max_links: most links at one node (graph maps only). clearance_m:
+    smallest distance from the track to an obstacle or wall, m."""
+
+    world: str
+    pair: int
+    contender: str
+    status: str
+    moves: int
+    path_m: float
+    optimum_m: float
+    cpu_s: float
+    elements: int
+    memory_b: int
+    max_links: int | None
+    clearance_m: float
+
+    @property
+    def success(self) -> bool:
+        return self.status == "reached"
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+class Setup:
+    """A world with its simulator and lidar, reused across runs (pose and noise seed reset)."""
+
+    def __init__(self, key: str, world: World, start) -> None:
+        self.key = key
+        self.world = world
+        self.sim = Simulator(world, start=start)
+        self.lidar = Lidar(self.sim)
+        xmin, ymin, xmax, ymax = world.bounds
+        self.walls = shapely.box(xmin, ymin, xmax, ymax).exterior
+        shapely.prepare(self.walls)
+
+    def base(self, pair: Pair) -> KinematicBase:
+        """A fresh kinematic base at the pair's start, the sensor noise seeded by the pair."""
+        self.sim.set_pose(*pair.start, 0.0)
+        self.sim.rng = np.random.default_rng(pair.seed)
+        return KinematicBase(self.sim, self.lidar)
+
+    def clearance(self, track) -> float:
+        """Smallest distance from the polyline `track` to the true obstacles and walls, m."""
+        line = shapely.LineString(track) if len(track) > 1 else shapely.Point(track[0])
+        union = self.world.obstacle_union()
+        d = self.walls.distance(line)
+        return d if union.is_empty else min(d, union.distance(line))
+
+
+def run(setup: Setup, pair: Pair, name: str) -> Record:
+    """Run contender `name` on `pair` in `setup`."""
+    if name == "optimum":
+        return _optimum(setup, pair)
+    base = MeteredBase(setup.base(pair), CPU_BUDGET_S)
+    params = CONTENDERS[name]
+    if params is None:
+        grid = OccupancyGrid(setup.world.bounds, GRID_CELL, Params().rho, ROBOT_RADIUS)
+        nav = GridNavigator(base, grid, LEG_M, MOVE_BUDGET)
+
+        def size():
+            return grid.cells, deep_sizeof(grid, nav.planner), None
+    else:
+        gmap = GraphMap(params)
+        nav = Navigator(base, gmap)
+
+        def size():
+            return gmap.n + gmap.link_count(), _graph_bytes(gmap), gmap.max_links_per_node()
+    try:
+        status = nav.run(pair.goal).status
+    except BudgetExceeded:
+        status = "budget"
+    cpu = base.planning_s()
+    moves = base.moves if params is not None else nav.legs
+    clearance = setup.clearance(base.track)
+    if status == "reached" and clearance < ROBOT_RADIUS:
+        status = "collision"
+    return Record(setup.key, pair.index, name, status, moves, base.travelled_m,
+                  pair.optimum, cpu, *size(), clearance)
+
+
+def _graph_bytes(gmap: GraphMap) -> int:
+    """deep_sizeof the graph map, less the rows its per-node arrays hold in reserve (they grow
+    by doubling)."""
+    per_node = sum(a[0].nbytes for a in (gmap.xy, gmap.visited, gmap.radius, gmap.f))
+    return deep_sizeof(gmap) - (len(gmap.xy) - gmap.n) * per_node
+
+
+def _optimum(setup: Setup, pair: Pair) -> Record:
+    """World.shortest_path on the known map (its C-space built beforehand); elements: vertices
+    of the C-obstacle polygons, memory: 16 bytes per vertex."""
+    rho = Params().rho
+    world = setup.world
+    world.shortest_path(pair.start, pair.start, rho)  # builds and caches C-free space
+    t = time.process_time()
+    length, waypoints = world.shortest_path(pair.start, pair.goal, rho)
+    cpu = time.process_time() - t
+    vertices = shapely.get_num_coordinates(world.cspace(rho))
+    status = "reached" if math.isfinite(length) else "unreachable"
+    return Record(setup.key, pair.index, "optimum", status, max(len(waypoints) - 1, 0), length,
+                  pair.optimum, cpu, int(vertices), int(16 * vertices), None,
+                  setup.clearance(waypoints) if waypoints else math.nan)

@@ -1,0 +1,142 @@
+"""The benchmark worlds and their seeded start/goal pairs."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.occupancy import disk_offsets
+from robot.world import World, load_world
+from vrmap.params import Params
+
+ROOT = Path(__file__).resolve().parents[1]
+END_MARGIN = 0.10
+"""Extra clearance of start and goal beyond rho, m: a 5 cm grid grows an obstacle by up to one
+cell more than rho (the occupied cell reaches past the surface), which must not bury an end."""
+PASSAGE_MARGIN = 0.05
+"""The route must exist for a disk of radius rho + PASSAGE_MARGIN m, so no pair hinges on a
+C-space passage a few millimetres wide that no sensor-built map could resolve."""
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    """A benchmark world: `key` (short name), `spec` for robot.world.load_world (relative to
+    the repository root), `cell_size` for MovingAI maps (m), and the optimum path length
+    range of its pairs (m)."""
+
+    key: str
+    spec: str
+    cell_size: float = 0.25
+    min_path: float = 2.0
+    max_path: float = math.inf
+    seed: int = 0
+
+    def load(self) -> World:
+        spec = self.spec if "/" not in self.spec else str(ROOT / self.spec)
+        return load_world(spec, cell_size=self.cell_size)
+
+
+WORLDS = (
+    WorldSpec("lab", "lab", seed=1),
+    WorldSpec("large", "large", seed=2),
+    WorldSpec("depot", "../shared/maps/depot.yaml", seed=3),
+    WorldSpec("den101d", "../shared/maps/movingai/den101d.map", cell_size=0.25, seed=4),
+    WorldSpec("maze512", "../shared/maps/movingai/maze512-16-0.map", cell_size=0.1,
+              min_path=10.0, max_path=15.0, seed=5),
+)
+
+
+@dataclass(frozen=True)
+class Pair:
+    """A start/goal pair (map frame, m), its known-map optimum (m, for a disk of radius
+    rho), and the simulator seed of its runs."""
+
+    index: int
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    optimum: float
+    seed: int
+
+
+def make_pairs(ws: WorldSpec, count: int, rho: float = Params().rho) -> list[Pair]:
+    """`count` pairs drawn with seed `ws.seed`: both ends free for rho + END_MARGIN, connected
+    for rho + PASSAGE_MARGIN, optimum (for rho) in [ws.min_path, ws.max_path]. With a finite
+    max_path (grid worlds only) the goal is drawn among the cells that an 8-connected wavefront
+    from the start, through cells free for rho + PASSAGE_MARGIN, reaches within max_path (one
+    step per cell: a step never covers more than the path it stands for)."""
+    world = ws.load()
+    rng = np.random.default_rng(ws.seed)
+    clearance = rho + END_MARGIN
+    free = None if math.isinf(ws.max_path) else _free_cells(world, rho + PASSAGE_MARGIN)
+    out: list[Pair] = []
+    while len(out) < count:
+        start = _free_point(world, rng, clearance)
+        if free is None:
+            goal = _free_point(world, rng, clearance)
+        else:
+            goal = _goal_near(world, rng, clearance, free, start, ws.max_path)
+            if goal is None:
+                continue
+        optimum, _ = world.shortest_path(start, goal, rho)
+        if not ws.min_path <= optimum <= ws.max_path:
+            continue
+        if not math.isfinite(world.shortest_path(start, goal, rho + PASSAGE_MARGIN)[0]):
+            continue
+        out.append(Pair(len(out), start, goal, optimum, 1000 * ws.seed + len(out)))
+    return out
+
+
+def _free_point(world: World, rng: np.random.Generator, clearance: float) -> tuple:
+    """A uniformly drawn point of the world free for a disk of radius `clearance` m."""
+    xmin, ymin, xmax, ymax = world.bounds
+    while True:
+        p = tuple(float(v) for v in rng.uniform((xmin, ymin), (xmax, ymax)))
+        if world.is_free(p, clearance):
+            return p
+
+
+def _free_cells(world: World, clearance: float) -> np.ndarray:
+    """Grid cells (row 0 = lowest y) whose centre is farther than `clearance` m from every
+    occupied cell's square."""
+    occ = np.asarray(world.grid.occupied, bool)
+    k = disk_offsets(clearance, world.grid.resolution, to_square=True)
+    n = int(np.abs(k).max())
+    padded = np.pad(occ, n, constant_values=True)
+    near = np.zeros_like(occ)
+    h, w = occ.shape
+    for dr, dc in k:
+        near |= padded[n + dr:n + dr + h, n + dc:n + dc + w]
+    return ~near
+
+
+def _goal_near(world: World, rng: np.random.Generator, clearance: float, free: np.ndarray,
+               start: tuple, max_path: float) -> tuple | None:
+    """A point free for `clearance` m in a cell that an 8-connected wavefront through `free`
+    reaches from `start` within max_path (one step per cell), or None."""
+    res, (x0, y0) = world.grid.resolution, world.grid.origin
+    h, w = free.shape
+    reached = np.zeros((h + 2, w + 2), bool)
+    r, c = int((start[1] - y0) // res), int((start[0] - x0) // res)
+    if not free[r, c]:
+        return None
+    reached[r + 1, c + 1] = True
+    for _ in range(int(max_path / res)):
+        grown = reached.copy()
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                grown[1 + dr:h + 1 + dr, 1 + dc:w + 1 + dc] |= reached[1:-1, 1:-1]
+        grown[1:-1, 1:-1] &= free
+        grown[0, :] = grown[-1, :] = grown[:, 0] = grown[:, -1] = False
+        if (grown == reached).all():
+            break
+        reached = grown
+    cells = np.argwhere(reached[1:-1, 1:-1])
+    for _ in range(20):
+        r, c = cells[rng.integers(len(cells))]
+        p = (float(x0 + (c + rng.random()) * res), float(y0 + (r + rng.random()) * res))
+        if world.is_free(p, clearance):
+            return p
+    return None
