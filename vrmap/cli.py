@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from robot.patterns import DEFAULT_SIZE, DEFAULT_SPEED, PATTERNS
 from vrmap.commands.errors import CliError
 from vrmap.params import Params
 
@@ -84,6 +85,28 @@ def build_parser() -> Parser:
 
     check = sub.add_parser("check", help="validate a world or map file")
     check.add_argument("file", metavar="FILE")
+
+    drive = sub.add_parser("drive", help="drive a test pattern: check kinematics and tracking")
+    which = drive.add_mutually_exclusive_group(required=True)
+    which.add_argument("--pattern", choices=PATTERNS)
+    which.add_argument("--calibrate", action="store_true",
+                       help="drive a spin and a line, fit wheel radius and base radius")
+    drive.add_argument("--size", type=float, default=DEFAULT_SIZE, metavar="M",
+                       help=f"m: square side, circle diameter, line length (default "
+                            f"{DEFAULT_SIZE:g})")
+    drive.add_argument("--speed", type=float, default=DEFAULT_SPEED, metavar="V",
+                       help=f"m/s; for spin the wheels' speed (default {DEFAULT_SPEED:g})")
+    drive.add_argument("--bus", default="virtual",
+                       help="virtual | serial (simulated) or socketcan | serial --channel "
+                            "PORT | any python-can interface (real base)")
+    drive.add_argument("--channel", help="bus channel, e.g. can0 or a pyserial URL")
+    drive.add_argument("--fault", help="fault injection (simulation), e.g. loss=0.05")
+    drive.add_argument("--seed", type=int, default=0)
+    drive.add_argument("--measured-dx", type=float, metavar="M",
+                       help="real base, --calibrate: measured line length, m")
+    drive.add_argument("--measured-dtheta", type=float, metavar="RAD",
+                       help="real base, --calibrate: measured spin angle, rad")
+    drive.add_argument("--out", default="vrmap-out")
     return parser
 
 

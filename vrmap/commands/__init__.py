@@ -6,8 +6,8 @@ import argparse
 
 
 def dispatch(args: argparse.Namespace) -> int:
-    from vrmap.commands import inspect, run, sweep, trials
+    from vrmap.commands import drive, inspect, run, sweep, trials
 
     handlers = {"run": run.main, "trials": trials.main, "sweep": sweep.main,
-                "show": inspect.show, "check": inspect.check}
+                "show": inspect.show, "check": inspect.check, "drive": drive.main}
     return handlers[args.command](args)

@@ -1,0 +1,157 @@
+"""`vrmap drive`: patterns through the whole wheel pipeline, odometry, calibration, bad input."""
+
+import csv
+import math
+import re
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from firmware_proto.controller import WheelController
+from firmware_proto.transport import open_transport
+from robot import patterns
+from robot.calibration import calibrate
+from robot.drivetest import drive_hardware, drive_sim, turn_radius
+from robot.kinematics import URDF_PATH, OmniKinematics
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def vrmap(*args):
+    return subprocess.run([sys.executable, "-m", "vrmap", *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+
+
+def read_csv(path: Path) -> tuple[list[str], dict[str, np.ndarray]]:
+    with path.open(newline="") as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], rows[1:]
+    return header, {name: np.array([float(r[i]) if r[i] else math.nan for r in body])
+                    for i, name in enumerate(header)}
+
+
+def documented_columns() -> list[str]:
+    """The column names of the drive.csv table in README's "vrmap drive" section."""
+    section = (ROOT / "README.md").read_text().split("## vrmap drive", 1)[1]
+    table = section.split("`drive.csv`, one row per", 1)[1].split("\n\n", 2)[1]
+    rows = [line for line in table.splitlines() if line.startswith("| `")]
+    return [name for row in rows for name in re.findall(r"`(\w+)`", row.split("|")[1])]
+
+
+@pytest.fixture(scope="module")
+def square(tmp_path_factory):
+    out = tmp_path_factory.mktemp("square")
+    proc = vrmap("drive", "--pattern", "square", "--size", 1, "--speed", 0.5, "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    return out, proc.stdout
+
+
+def test_square_closes_within_3_cm_and_odometry_stays_on_the_true_path(square):
+    out, stdout = square
+    _, c = read_csv(out / "drive.csv")
+    true = np.column_stack((c["true_x"], c["true_y"]))
+    odom = np.column_stack((c["odom_x"], c["odom_y"]))
+    assert np.hypot(*(true[-1] - true[0])) < 0.03
+    assert np.max(np.hypot(*(odom - true).T)) < 0.03
+    assert np.ptp(true[:, 0]) == pytest.approx(1.0, abs=0.03)  # it really drove the square
+    assert np.ptp(true[:, 1]) == pytest.approx(1.0, abs=0.03)
+    assert set(c["segment"]) == {0, 1, 2, 3}
+    for words in ("tracking error", "final position error", "wheel speed error RMS",
+                  "saturated: no", "odometry vs true path"):
+        assert words in stdout
+    for name in ("drive.png", "bus.log"):
+        assert (out / name).stat().st_size > 0
+
+
+def test_drive_csv_has_the_documented_columns(square):
+    out, _ = square
+    header, c = read_csv(out / "drive.csv")
+    assert header == documented_columns()
+    assert np.all(np.diff(c["t"]) > 0)
+    assert np.max(np.abs(c["cmd_w0"])) > 5  # rad/s: the wheels were driven
+
+
+def test_calibration_recovers_a_wheel_radius_3_percent_too_large(tmp_path):
+    kinematics = OmniKinematics.from_urdf()
+    nominal = kinematics.geometry.radius
+    text = URDF_PATH.read_text()
+    sphere = f'<sphere radius="{nominal:g}"/>'
+    assert text.count(sphere) == 3
+    urdf = tmp_path / "omni3-big-wheels.urdf"
+    urdf.write_text(text.replace(sphere, f'<sphere radius="{1.03 * nominal:.6f}"/>'))
+    pattern = patterns.build("calibration", turn_radius=turn_radius(kinematics))
+    record = drive_sim(pattern, kinematics, sim_urdf=urdf)
+    result = calibrate(record, kinematics)
+    assert result.wheel_radius == pytest.approx(1.03 * nominal, rel=0.005)
+    assert result.base_radius == pytest.approx(turn_radius(kinematics), rel=0.005)
+    assert result.urdf_wheel_radius == nominal
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--pattern", "zigzag"], ["--pattern", "zigzag"]),
+    (["--pattern", "line", "--size", "-1"], ["--size"]),
+    (["--pattern", "line", "--speed", "-0.5"], ["--speed"]),
+    (["--pattern", "square", "--speed", "0.9"], ["--speed", "limit", "0.80"]),
+    (["--pattern", "line", "--measured-dx", "1"], ["--measured-dx"]),
+])
+def test_bad_input_exits_2_with_one_line(args, words, tmp_path):
+    proc = vrmap("drive", *args, "--out", tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert all(w in lines[0] for w in words), lines[0]
+    assert not (tmp_path / "drive.csv").exists()
+
+
+class IdealMotor:
+    """A wheel that turns exactly as commanded, on the wall clock."""
+
+    def __init__(self) -> None:
+        self.speed, self.angle, self.at = 0.0, 0.0, time.monotonic()
+
+    def _advance(self) -> None:
+        now = time.monotonic()
+        self.angle += self.speed * (now - self.at)
+        self.at = now
+
+    def set_velocity(self, rad_s: float, max_torque: float) -> None:
+        self._advance()
+        self.speed = rad_s
+
+    def position(self) -> float:
+        self._advance()
+        return self.angle
+
+    def velocity(self) -> float:
+        return self.speed
+
+
+def test_real_base_path_runs_on_the_wall_clock_and_feeds_back_odometry():
+    """Emulated controllers with ideal motors in a thread stand in for three ODrives."""
+    ports = [open_transport("virtual", "drive-hw-test") for _ in range(3)]
+    controllers = [WheelController(port, IdealMotor(), node) for node, port in enumerate(ports)]
+    done = threading.Event()
+
+    def firmware() -> None:
+        while not done.is_set():
+            for controller in controllers:
+                controller.step(time.monotonic())
+            time.sleep(0.0005)
+
+    thread = threading.Thread(target=firmware, daemon=True)
+    thread.start()
+    try:
+        kinematics = OmniKinematics.from_urdf()
+        record = drive_hardware(patterns.line(0.3, 0.5), kinematics, "virtual", "drive-hw-test")
+    finally:
+        done.set()
+        thread.join()
+        for port in ports:
+            port.close()
+    assert record.fault is None and record.truth is None
+    assert record.odometry[-1, :2] == pytest.approx((0.3, 0.0), abs=0.01)

@@ -1,0 +1,169 @@
+"""`vrmap drive`: a test pattern through trajectory -> kinematics -> driver -> bus -> wheels.
+
+In physics simulation (virtual bus, or serial over a pty pair) by default; on a real base
+for any other bus. Writes drive.csv, drive.png (and bus.log in simulation,
+calibration.json with --calibrate) and prints the figures of the run.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from robot import patterns
+from robot.calibration import Calibration, calibrate
+from robot.drive import DriveError
+from robot.drivetest import (
+    DriveRecord,
+    drive_hardware,
+    drive_sim,
+    speed_limit,
+    summarize,
+    turn_radius,
+)
+from robot.kinematics import URDF_PATH, OmniKinematics
+from robot.stack import SIM_BUSES, StackError
+from vrmap import mapfile
+from vrmap.commands.common import atomic_path
+from vrmap.commands.driveplot import save_drive_figure
+from vrmap.commands.errors import CliError
+
+
+def columns(record: DriveRecord) -> dict[str, np.ndarray | None]:
+    """drive.csv's columns, in order (README "vrmap drive"); None: empty (no true pose)."""
+    table: dict[str, np.ndarray | None] = {"t": record.t, "segment": record.segment}
+    table.update(_pose_columns("ref", record.reference))
+    table.update(zip(("cmd_vx", "cmd_vy", "cmd_wz"), record.twist.T, strict=True))
+    for prefix, wheels in (("cmd", record.commanded), ("vel", record.velocity),
+                           ("pos", record.position)):
+        table.update({f"{prefix}_w{i}": column for i, column in enumerate(wheels.T)})
+    table.update(_pose_columns("odom", record.odometry))
+    table.update(_pose_columns("true", record.truth))
+    table["saturated"] = record.saturated.astype(int)
+    return table
+
+
+def _pose_columns(prefix: str, poses: np.ndarray | None) -> dict[str, np.ndarray | None]:
+    names = (f"{prefix}_x", f"{prefix}_y", f"{prefix}_yaw")
+    return dict.fromkeys(names) if poses is None else dict(zip(names, poses.T, strict=True))
+
+
+def write_csv(path: Path, record: DriveRecord) -> None:
+    """drive.csv, complete or not there at all."""
+    table = columns(record)
+    cells = [[""] * len(record.t) if c is None else [f"{v:.9g}" for v in c]
+             for c in table.values()]
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(table)
+        writer.writerows(zip(*cells, strict=True))
+
+
+def _hardware(args) -> bool:
+    """True if the bus reaches real wheel controllers (robot.stack refuses to simulate it)."""
+    return args.bus not in SIM_BUSES or (args.bus == "serial" and bool(args.channel))
+
+
+def _check(args, kinematics: OmniKinematics) -> None:
+    """Raise CliError for bad option values and combinations."""
+    for option, value in (("--size", args.size), ("--speed", args.speed),
+                          ("--measured-dx", args.measured_dx),
+                          ("--measured-dtheta", args.measured_dtheta)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise CliError(f"{option}: must be a positive number, got {value:g}")
+    limit = speed_limit(kinematics)
+    if args.speed > limit:
+        raise CliError(f"--speed: {args.speed:g} m/s is above the robot's limit {limit:.2f} m/s "
+                       f"(wheel speed limit {kinematics.geometry.max_speed:g} rad/s, "
+                       f"{Path(URDF_PATH).name})")
+    measured = [o for o, v in (("--measured-dx", args.measured_dx),
+                               ("--measured-dtheta", args.measured_dtheta)) if v is not None]
+    if measured and not args.calibrate:
+        raise CliError(f"{measured[0]}: only with --calibrate")
+    if measured and not _hardware(args):
+        raise CliError(f"{measured[0]}: the simulator measures the true motion itself; "
+                       "give it only on a real base")
+    if _hardware(args) and args.calibrate and len(measured) < 2:
+        raise CliError("--calibrate: on a real base give --measured-dx (line length, m) and "
+                       "--measured-dtheta (spin angle, rad) measured externally")
+    if _hardware(args) and args.fault:
+        raise CliError("--fault: fault injection is for the simulated bus only")
+
+
+def _drive(args, pattern: patterns.Pattern, kinematics: OmniKinematics,
+           out: Path) -> DriveRecord:
+    try:
+        if _hardware(args):
+            return drive_hardware(pattern, kinematics, args.bus, args.channel)
+        with atomic_path(out / "bus.log") as log:
+            return drive_sim(pattern, kinematics, bus=args.bus, channel=args.channel,
+                             seed=args.seed, fault=args.fault, bus_log=log)
+    except StackError as e:
+        raise CliError(str(e)) from None
+
+
+def report(record: DriveRecord, wall: float, limit: float) -> str:
+    """The summary lines printed after a run."""
+    s = summarize(record)
+    source = "true pose" if record.truth is not None else "odometry"
+    clock = "simulated" if record.truth is not None else "driven"
+    wheels = ", ".join(f"w{i} {v:.3f}" for i, v in enumerate(s.wheel_speed_rms))
+    saturated = (f"yes, {s.saturated_ticks} control ticks at the {limit:g} rad/s limit"
+                 if s.saturated_ticks else "no")
+    lines = [f"{record.pattern.name}: {s.duration:.1f} s {clock} in {wall:.1f} s wall"
+             + (f"; stopped early: {record.fault}" if record.fault else ""),
+             f"tracking error ({source}): peak {1000 * s.peak_error:.1f} mm, "
+             f"RMS {1000 * s.rms_error:.1f} mm; final position error "
+             f"{1000 * s.final_error:.1f} mm; heading error peak "
+             f"{math.degrees(s.peak_heading_error):.2f} deg",
+             f"wheel speed error RMS [rad/s]: {wheels}; saturated: {saturated}"]
+    if s.odometry_deviation is not None:
+        lines.append(f"odometry vs true path: max deviation {1000 * s.odometry_deviation:.1f} mm")
+    return "\n".join(lines)
+
+
+def calibration_report(c: Calibration) -> str:
+    def line(name: str, fitted: float, urdf: float) -> str:
+        return (f"  {name} {1000 * fitted:.2f} mm (URDF {1000 * urdf:.2f} mm, "
+                f"{100 * (fitted / urdf - 1):+.2f} %)")
+
+    return "\n".join(["calibration (least squares over the spin and the line):",
+                      line("wheel radius", c.wheel_radius, c.urdf_wheel_radius),
+                      line("base radius ", c.base_radius, c.urdf_base_radius),
+                      f"  residual {1e6 * c.residual:.1f} um of wheel travel"])
+
+
+def main(args) -> int:
+    kinematics = OmniKinematics.from_urdf()
+    _check(args, kinematics)
+    name = "calibration" if args.calibrate else args.pattern
+    pattern = patterns.build(name, size=args.size, speed=args.speed,
+                             turn_radius=turn_radius(kinematics))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    wall = time.perf_counter()
+    try:
+        record = _drive(args, pattern, kinematics, out)
+    except DriveError as e:
+        print(f"vrmap drive: the wheels did not come up: {e}", file=sys.stderr)
+        return 1
+    wall = time.perf_counter() - wall
+    write_csv(out / "drive.csv", record)
+    text = report(record, wall, kinematics.geometry.max_speed)
+    with atomic_path(out / "drive.png") as tmp:
+        save_drive_figure(tmp, record, "\n".join(text.splitlines()[:2]))
+    print(text)
+    written = ["drive.csv", "drive.png"] + ([] if _hardware(args) else ["bus.log"])
+    if args.calibrate and record.fault is None:
+        result = calibrate(record, kinematics, args.measured_dx, args.measured_dtheta)
+        print(calibration_report(result))
+        mapfile.write_json_atomic(out / "calibration.json", asdict(result))
+        written.append("calibration.json")
+    print(f"wrote {out}/" + ", ".join(written))
+    return 1 if record.fault else 0
