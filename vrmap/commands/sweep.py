@@ -45,8 +45,11 @@ CASES = {
     "2-2": Case((0.5, 1.0), (0.5, 1.0), 92, ""),
     "2-3": Case((0.5, 1.0), (1.0, 1.5), 71, ""),
 }
-MAX_MOVES = 2000
-"""Tiny rmin makes millimetre links: RTA* then needs many moves to climb out of a dead end."""
+MAX_MOVES = 20_000
+"""Per trial. A tiny rmin (case 1-1 draws it from (0, dr/2)) lines walls with centimetre
+cells and millimetre links, and RTA* climbs out of a dead end in steps of link length:
+three of 100 such trials needed 6,000-17,000 moves. RTA* is complete on a finite graph,
+so a budget this large reports them as reached, not as failures."""
 
 
 def main(args) -> int:
@@ -147,11 +150,12 @@ def summarise(moves: dict[str, dict[int, int]], n: int) -> list[dict]:
     rows = []
     for case, got in moves.items():
         both = [i for i in got if base is not None and i in base]
-        rel = float(np.mean([got[i] - base[i] for i in both])) if both else float("nan")
+        diff = [got[i] - base[i] for i in both]
         rows.append({"case": case, "trials": n, "successes": len(got),
                      "success_rate": len(got) / n,
                      "mean_moves": float(np.mean(list(got.values()))) if got else float("nan"),
-                     "vs_1_2": rel})
+                     "vs_1_2": float(np.mean(diff)) if diff else float("nan"),
+                     "vs_1_2_median": float(np.median(diff)) if diff else float("nan")})
     return rows
 
 
@@ -168,14 +172,16 @@ def to_csv(rows: list[dict]) -> str:
 def to_markdown(rows: list[dict], dr: float, args) -> str:
     lines = [f"# vrmap sweep on `narrow` (dr = {dr:g} m, {args.mode} mode, seed {args.seed})",
              "", "| case | Rmin / dr | Rth / dr | paper success | our success | "
-             "paper moves vs 1-2 | our moves vs 1-2 | our mean moves |",
-             "|---|---|---|---|---|---|---|---|"]
+             "paper moves vs 1-2 (mean) | ours, mean | ours, median | our mean moves |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         c = CASES[r["case"]]
-        rel = "—" if r["case"] == "1-2" or np.isnan(r["vs_1_2"]) else f"{r['vs_1_2']:+.1f}"
+        same = r["case"] == "1-2" or np.isnan(r["vs_1_2"])
+        rel = "—" if same else f"{r['vs_1_2']:+.1f}"
+        med = "—" if same else f"{r['vs_1_2_median']:+.1f}"
         lines.append(f"| {r['case']} | {_range(c.rmin)} | {_range(c.rth)} | "
                      f"{c.paper_success} % | {100 * r['success_rate']:.0f} % | "
-                     f"{c.paper_moves} | {rel} | {r['mean_moves']:.1f} |")
+                     f"{c.paper_moves} | {rel} | {med} | {r['mean_moves']:.1f} |")
     return "\n".join(lines) + "\n"
 
 
