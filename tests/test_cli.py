@@ -142,7 +142,7 @@ def test_show_and_check(tmp_path, bad_files):
 
 
 def test_trials_take_the_short_way_on_the_third(tmp_path):
-    proc = vrmap("trials", "--mode", "kinematic", "--out", tmp_path)
+    proc = vrmap("trials", "--out", tmp_path)  # the default: physics over virtual CAN
     assert proc.returncode == 0, proc.stderr
     res = [json.loads((tmp_path / f"trial-{i}" / "result.json").read_text()) for i in (1, 2, 3)]
     assert all(r["status"] == "reached" for r in res)
