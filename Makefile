@@ -23,6 +23,10 @@ test: $(VENV)/.installed
 
 bench: $(VENV)/.installed
 	$(BIN)/python -m benchmarks.decision
+	$(BIN)/python -m benchmarks.sim
+	$(BIN)/python -m benchmarks.bus
+	$(BIN)/python -m benchmarks.soak
+	$(BIN)/python -m benchmarks.compare
 
 clean:
 	rm -rf $(VENV) vrmap-out build *.egg-info

@@ -89,18 +89,9 @@ class DStarLite:
 
     def _best(self, s: int) -> float | int:
         """min over moves s -> v of cost + g(v); INF for a blocked cell other than the start."""
-        blocked, g = self.blocked, self.g
-        if blocked[s] and s != self.start:
+        if self.blocked[s] and s != self.start:
             return INF
-        best = INF
-        for d, cost, a, b in self.dirs:
-            v = s + d
-            if blocked[v] or (a and (blocked[s + a] or blocked[s + b])):
-                continue
-            c = cost + g[v]
-            if c < best:
-                best = c
-        return best
+        return min((c for c, _ in self._moves(s)), default=INF)
 
     def move_start(self, start: int) -> None:
         """The robot is now in cell `start`: raise km and re-cost the old and new start cells."""
@@ -188,16 +179,19 @@ class DStarLite:
 
     def next_cell(self, s: int) -> int | None:
         """The move s -> v minimising cost + g(v), or None when every move costs INF."""
-        blocked, g = self.blocked, self.g
         best, arg = INF, None
-        for d, cost, a, b in self.dirs:
-            v = s + d
-            if blocked[v] or (a and (blocked[s + a] or blocked[s + b])):
-                continue
-            c = cost + g[v]
+        for c, v in self._moves(s):
             if c < best:
                 best, arg = c, v
         return arg
+
+    def _moves(self, s: int):
+        """(cost + g(v), v) for every open move s -> v (no corner cutting)."""
+        blocked, g = self.blocked, self.g
+        for d, cost, a, b in self.dirs:
+            v = s + d
+            if not (blocked[v] or (a and (blocked[s + a] or blocked[s + b]))):
+                yield cost + g[v], v
 
     def cost_to_goal(self) -> float:
         """Cost from the start to the goal, cells (rhs of the start: exact after `compute`,
