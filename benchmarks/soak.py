@@ -3,16 +3,19 @@
     python -m benchmarks.soak [--trials 50] [--seed 0] [--out benchmarks/soak.png]
 
 Kinematic mode (PyBullet ray casting, the robot placed at each node). Per trial it prints
-the node and link counts, the decision time median, and the process's memory (Python heap
-by tracemalloc, and resident set size). The paper argues the node count is finite; here it
-should level off, decision time should stay within 1.5x of the first trials', and memory
-should stop growing once the map does. Saves the curves as a PNG.
+the node and link counts, the median time of the visits that built a cell (free distance,
+cell, nodes, links) and of all decisions (most are RTA* steps on visited nodes, far
+cheaper), and the process's memory (Python heap by tracemalloc, resident set size). The
+paper argues the node count is finite; here it should level off, cell building should stay
+within 1.5x of the first trials', and memory should stop growing once the map does.
+Saves the curves as a PNG.
 """
 
 from __future__ import annotations
 
 import argparse
 import resource
+import time
 import tracemalloc
 
 import matplotlib
@@ -49,25 +52,36 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     goals = free_points(world, args.trials, rng)
     gmap = GraphMap(Params(max_moves=600))
+    expansions: list[float] = []
+    expand = gmap.expand
+
+    def timed_expand(nid, d):
+        t0 = time.perf_counter()
+        try:
+            return expand(nid, d)
+        finally:
+            expansions.append(time.perf_counter() - t0)
+
+    gmap.expand = timed_expand
     tracemalloc.start()
     rows = []
     print(f"{'trial':>5s} {'status':>11s} {'moves':>5s} {'nodes':>5s} {'links':>6s} "
-          f"{'med ms':>7s} {'p99 ms':>7s} {'heap MB':>7s} {'RSS MB':>7s}")
+          f"{'build ms':>8s} {'all ms':>7s} {'heap MB':>7s} {'RSS MB':>7s}")
     with open_stack(world, mode="kinematic", seed=args.seed, start=world.start) as stack:
         for i, goal in enumerate(goals, 1):
+            expansions.clear()
             r = Navigator(stack.base, gmap).run(goal)
-            ms = r.decision_ms()
+            build = 1e3 * float(np.median(expansions)) if expansions else float("nan")
             heap = tracemalloc.get_traced_memory()[0] / 2**20
             rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-            rows.append((i, r.nodes, r.links, ms["median"], heap, rss))
+            rows.append((i, r.nodes, r.links, build, heap, rss))
             print(f"{i:5d} {r.status:>11s} {r.moves:5d} {r.nodes:5d} {r.links:6d} "
-                  f"{ms['median']:7.2f} {ms['p99']:7.2f} {heap:7.1f} {rss:7.1f}")
+                  f"{build:8.2f} {r.decision_ms()['median']:7.2f} {heap:7.1f} {rss:7.1f}")
     a = np.array(rows)
-    first, last = np.median(a[:5, 3]), np.median(a[-5:, 3])
-    growth = a[-1, 1] - a[len(a) // 2, 1]
-    print(f"nodes: {int(a[len(a) // 2, 1])} at trial {len(a) // 2}, {int(a[-1, 1])} at the end "
-          f"(+{int(growth)} in the second half)")
-    print(f"decision median, first 5 trials {first:.2f} ms, last 5 {last:.2f} ms "
+    first, last = np.nanmedian(a[:5, 3]), np.nanmedian(a[-5:, 3])
+    tenth = max(1, len(a) // 10)
+    print("nodes every", tenth, "trials:", " ".join(str(int(n)) for n in a[tenth - 1::tenth, 1]))
+    print(f"cell-building median, first 5 trials {first:.2f} ms, last 5 {last:.2f} ms "
           f"(ratio {last / first:.2f}, goal <= 1.5)")
     print(f"Python heap {a[len(a) // 2, 4]:.1f} MB at half-way, {a[-1, 4]:.1f} MB at the end")
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.6), dpi=100)
@@ -75,7 +89,7 @@ def main() -> None:
     ax[0].plot(a[:, 0], a[:, 2], label="links")
     ax[0].legend()
     ax[1].plot(a[:, 0], a[:, 3])
-    ax[1].set_ylabel("decision median [ms]")
+    ax[1].set_ylabel("cell building, median [ms]")
     ax[2].plot(a[:, 0], a[:, 4], label="Python heap")
     ax[2].plot(a[:, 0], a[:, 5], label="max RSS")
     ax[2].set_ylabel("MB")

@@ -213,8 +213,10 @@ def _check_sim_bus(bus: str, channel: str | None) -> None:
     """Refuse buses that reach real controllers: they cannot turn simulated wheels."""
     _check_bus_name(bus)
     if bus not in SIM_BUSES:
-        raise StackError(f"--bus: {bus} drives a real base; the simulator needs "
-                         "--bus virtual or serial")
+        raise StackError(f"--bus: {bus} reaches real wheel controllers, which cannot turn "
+                         "simulated wheels; the simulator needs --bus virtual or serial "
+                         "(on a real base, vrmap drive runs the wheels; there is no driver "
+                         "for real laser scanners yet)")
     if bus == "serial" and channel:
         raise StackError(f"--channel: {channel!r} is a real serial port; the simulator "
                          "needs --bus serial without --channel (a pty pair)")
