@@ -137,7 +137,7 @@ def test_stacks_coexist_and_close_stops_the_wheels():
     ({"bus": "foo"},
      "--bus: unknown bus 'foo' (virtual, socketcan, serial or a python-can interface)"),
     ({"bus": "socketcan"},
-     "--bus: socketcan drives a real base; the simulator needs --bus virtual or serial"),
+     "--bus: socketcan reaches real wheel controllers, which cannot turn simulated wheels"),
     ({"bus": "udp_multicast"}, "--bus: udp_multicast refused"),
     ({"bus": "serial", "channel": "/dev/ttyUSB7"}, "--channel: '/dev/ttyUSB7' is a real serial"),
     ({"mode": "teleport"}, "--mode: unknown mode 'teleport' (physics or kinematic)"),
