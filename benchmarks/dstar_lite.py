@@ -123,7 +123,7 @@ class DStarLite:
     def compute(self) -> None:
         """ComputeShortestPath: settle vertices until the start's cost is exact."""
         g, rhs, blocked, heap, open_ = self.g, self.rhs, self.blocked, self.heap, self.open
-        dirs, goal, start, km = self.dirs, self.goal, self.start, self.km
+        start, km = self.start, self.km
         w = self.width
         sr, sc = divmod(start, w)
         k = DIAGONAL - 2 * STRAIGHT
@@ -152,12 +152,7 @@ class DStarLite:
                 heappop(heap)
                 if blocked[u]:
                     continue  # only the start may be blocked, and nothing can enter it
-                for d, cost, a, b in dirs:
-                    s = u + d
-                    if s == goal or (blocked[s] and s != start):
-                        continue
-                    if a and (blocked[u + a] or blocked[u + b]):
-                        continue
+                for s, cost in self._predecessors(u):
                     v = cost + ru
                     if v < rhs[s]:
                         rhs[s] = v
@@ -167,12 +162,7 @@ class DStarLite:
                 self._push(u)
                 if blocked[u]:
                     continue
-                for d, cost, a, b in dirs:
-                    s = u + d
-                    if s == goal or (blocked[s] and s != start):
-                        continue
-                    if a and (blocked[u + a] or blocked[u + b]):
-                        continue
+                for s, cost in self._predecessors(u):
                     if rhs[s] == cost + gu:
                         rhs[s] = self._best(s)
                         self._push(s)
@@ -184,6 +174,16 @@ class DStarLite:
             if c < best:
                 best, arg = c, v
         return arg
+
+    def _predecessors(self, u: int):
+        """(s, cost) for every cell s whose move s -> u is open, the goal excepted."""
+        blocked, goal, start = self.blocked, self.goal, self.start
+        for d, cost, a, b in self.dirs:
+            s = u + d
+            if s == goal or (blocked[s] and s != start):
+                continue
+            if not (a and (blocked[u + a] or blocked[u + b])):
+                yield s, cost
 
     def _moves(self, s: int):
         """(cost + g(v), v) for every open move s -> v (no corner cutting)."""
