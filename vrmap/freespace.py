@@ -69,16 +69,26 @@ def effective_ranges(scan: Scan, bridge: int = 2) -> np.ndarray:
     r[~valid] = 0.0
     if bridge <= 0 or valid.all():
         return r
-    for s in np.unique(scan.sensor):
-        idx = np.flatnonzero(scan.sensor == s)
-        ok = valid[idx]
-        # runs of invalid beams: starts and ends (inclusive) in this sensor's beam order
+    for lo, hi in _fans(scan.sensor):
+        ok = valid[lo:hi]
+        # runs of invalid beams: starts and ends (inclusive) in this fan's beam order
         edges = np.diff(np.concatenate(([1], ok.astype(np.int8), [1])))
-        starts, stops = np.flatnonzero(edges == -1), np.flatnonzero(edges == 1)
+        starts, stops = np.flatnonzero(edges == -1) + lo, np.flatnonzero(edges == 1) + lo
         for a, b in zip(starts, stops, strict=True):
-            if b - a <= bridge and a > 0 and b < len(idx):
-                r[idx[a:b]] = min(r[idx[a - 1]], r[idx[b]])
+            if b - a <= bridge and a > lo and b < hi:
+                r[a:b] = min(r[a - 1], r[b])
     return r
+
+
+def _fans(sensor: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) of each run of consecutive beams from one sensor: a fan in scan order.
+
+    A sensor whose beams came in several runs gives several fans; each is a valid (smaller)
+    field of view on its own, so nothing depends on how a scan orders its sensors.
+    """
+    cuts = np.flatnonzero(np.diff(sensor)) + 1
+    bounds = np.concatenate(([0], cuts, [len(sensor)]))
+    return list(zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True))
 
 
 def visible_profile(scan: Scan, center: np.ndarray, m: int, rho: float,
@@ -96,12 +106,12 @@ def visible_profile(scan: Scan, center: np.ndarray, m: int, rho: float,
     dist = np.where(rng > 0, np.hypot(ex, ey), 0.0)
     ray = _unit_rays(m)
     covered: list[tuple[np.ndarray, np.ndarray]] = []  # (start, stop) per ray and sensor
-    for s in np.unique(scan.sensor):
-        sel = scan.sensor == s
-        heading = _circular_mean(scan.angles[sel])
-        reach = _sensor_reach(phi[sel], dist[sel], heading, m)
-        rel = _wrap(scan.angles[sel] - heading)
-        t0, t1 = _blind_interval(scan.origins[sel][0] - center, heading, np.abs(rel).max(), ray)
+    for lo, hi in _fans(scan.sensor):
+        fan = scan.angles[lo:hi]
+        heading = float(fan[(hi - lo) // 2])  # beams sweep the fan in order: the middle one
+        half_fov = float(np.abs(_wrap(fan[[0, -1]] - heading)).max())
+        reach = _sensor_reach(phi[lo:hi], dist[lo:hi], heading, m)
+        t0, t1 = _blind_interval(scan.origins[lo] - center, heading, half_fov, ray)
         before = t0 > 0  # the ray starts in the field of view and may leave it at t0
         if before.any():
             covered.append((np.zeros(m), np.where(before, np.minimum(reach, t0), 0.0)))
@@ -131,7 +141,7 @@ def _sensor_reach(phi: np.ndarray, dist: np.ndarray, heading: float, m: int) -> 
     rel, d = rel[order], dist[order]
     i = np.searchsorted(rel, _wrap((np.arange(m + 1) - 0.5) * dtheta - heading))
     inside = (i > 0) & (i < len(rel))
-    i = np.clip(i, 1, len(rel) - 1)
+    i = np.minimum(np.maximum(i, 1), len(rel) - 1)
     at_edges = np.where(inside, np.minimum(d[i - 1], d[i]), 0.0)
     reach = np.minimum(at_edges[:-1], at_edges[1:])
     bins = np.rint(np.mod(phi[order], 2 * np.pi) / dtheta).astype(int) % m
@@ -200,9 +210,10 @@ def erode(profile: np.ndarray, rho: float, rmax: float) -> np.ndarray:
             rs = r[src]
             perp = rs * sin_d[off]
             t = rs * cos_d[off] - np.sqrt(rho2 - perp * perp)
-            np.fmin.at(out, (src + off) % m, t)
-            np.fmin.at(out, (src - off) % m, t)
-    return np.clip(np.nan_to_num(out, nan=rmax), 0.0, rmax).astype(float)
+            np.fmin.at(out, np.concatenate(((src + off) % m, (src - off) % m)),
+                       np.concatenate((t, t)))
+    # fmin turns no contact (NaN) into rmax
+    return np.maximum(np.fmin(out, np.float32(rmax)), 0.0).astype(float)
 
 
 @functools.cache
@@ -221,7 +232,3 @@ def _edge_angle_tables(m: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
-
-
-def _circular_mean(a: np.ndarray) -> float:
-    return float(np.arctan2(np.sin(a).mean(), np.cos(a).mean()))
