@@ -1,12 +1,13 @@
 """Decision time per node visit (free distance, cell, nodes, links, RTA*) on growing maps.
 
-    python -m benchmarks.decision [--seed N]
+    python -m benchmarks.decision [--seed N] [--repeat N]
 
 Scans come from the exact planar ray caster (1334 beams: two 240-degree scanners at 0.36
 degrees) and are not timed; m = 1000 directions. Worlds: the built-in lab, and cluttered
 20 x 20 m and 100 x 100 m rooms with the same obstacle density. Prints median and p99 per
 world and the ratio of the 100 m median to the 20 m median (goals: median <= 1 ms,
-p99 <= 3 ms, ratio <= 1.5).
+p99 <= 3 ms, ratio <= 1.5). Each world runs --repeat times (the same run each time) and the
+figures pool all of them, because single timings on a shared machine are noisy.
 """
 
 from __future__ import annotations
@@ -56,13 +57,15 @@ def decision_times(world, max_moves: int, seed: int) -> tuple[np.ndarray, dict]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
     worlds = {"lab 6 x 2.4 m": (lab(), 500), "cluttered 20 x 20 m": (cluttered(20, args.seed), 600),
               "cluttered 100 x 100 m": (cluttered(100, args.seed), 1500)}
     medians = {}
     print(f"{'world':24s} {'visits':>6s} {'median ms':>9s} {'p99 ms':>7s} {'max ms':>7s}  run")
     for name, (world, budget) in worlds.items():
-        ms, info = decision_times(world, budget, args.seed)
+        runs = [decision_times(world, budget, args.seed) for _ in range(args.repeat)]
+        ms, info = np.concatenate([r[0] for r in runs]), runs[0][1]
         medians[name] = float(np.median(ms))
         print(f"{name:24s} {len(ms):6d} {np.median(ms):9.3f} {np.percentile(ms, 99):7.3f} "
               f"{ms.max():7.3f}  {info}")
