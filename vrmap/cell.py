@@ -18,16 +18,16 @@ def radius_iterates(d: np.ndarray, rmin: float, rmax: float, rth: float) -> Iter
 
     `d` is the (m,) free distance. Each step is O(log m) with sorted prefix sums.
     """
-    ds, prefix = _sorted_prefix(d)
-    m = len(ds)
+    return _iterate(_DepthCurve(d), rmin, rmax, rth)
+
+
+def _iterate(curve: _DepthCurve, rmin: float, rmax: float, rth: float) -> Iterator[float]:
     r = float(rmax)
     for _ in range(MAX_ITERATIONS):
         yield r
-        j = int(np.searchsorted(ds, r))  # D_k < r for the first j sorted values
-        depth = (r * j - prefix[j]) / m  # mean_k max(r - D_k, 0)
-        if depth <= rth or r <= rmin:
+        if curve.depth(r) <= rth or r <= rmin:
             return
-        nxt = (prefix[j] + r * (m - j)) / m  # mean_k min(D_k, r)
+        nxt = curve.mean_clipped(r)
         if r - nxt < MIN_CHANGE:
             return
         r = nxt
@@ -43,31 +43,44 @@ def cell_radius(d: np.ndarray, rmin: float, rmax: float, rth: float) -> float:
     iterate and the same solve covers [0, R_i]: with rth = 0 that limit is min_k D_k, the
     nearest obstacle. On a half-disk R_hat = 2*rth exactly (eq. 11). R_hat <= max_k D_k.
     """
-    iterates = list(radius_iterates(d, rmin, rmax, rth))
+    curve = _DepthCurve(d)
+    iterates = list(_iterate(curve, rmin, rmax, rth))
     last = iterates[-1]
-    met = np.mean(np.maximum(last - d, 0.0)) <= rth
-    lo, hi = (last, iterates[max(len(iterates) - 2, 0)]) if met else (0.0, last)
+    lo, hi = ((last, iterates[max(len(iterates) - 2, 0)]) if curve.depth(last) <= rth
+              else (0.0, last))
     # past max D the cell no longer grows (f = D everywhere): stop there, so the farthest
     # directions stay arc rather than all becoming obstacle
-    hi = min(hi, float(d.max()))
-    return float(max(rmin, min(rmax, _largest_radius_within_depth(d, rth, min(lo, hi), hi))))
+    hi = min(hi, float(curve.ds[-1]))
+    return float(max(rmin, min(rmax, curve.largest_within(rth, min(lo, hi), hi))))
 
 
-def _sorted_prefix(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    ds = np.sort(d)
-    return ds, np.concatenate(([0.0], np.cumsum(ds)))
+class _DepthCurve:
+    """g(r) = mean_k max(r - D_k, 0) and its relatives from D sorted once, with prefix sums."""
 
+    def __init__(self, d: np.ndarray) -> None:
+        self.ds = np.sort(d)
+        self.prefix = np.concatenate(([0.0], np.cumsum(self.ds)))
+        self.m = len(self.ds)
 
-def _largest_radius_within_depth(d: np.ndarray, rth: float, lo: float, hi: float) -> float:
-    """max r in [lo, hi] with mean_k max(r - D_k, 0) <= rth; lo if even lo exceeds it."""
-    ds, prefix = _sorted_prefix(d)
-    m = len(ds)
-    # on the piece where exactly j values lie below r: g(r) = (j*r - prefix[j]) / m
-    r = (m * rth + prefix[1:]) / np.arange(1, m + 1)
-    ok = (r >= ds) & (r <= np.append(ds[1:], np.inf))
-    if not ok.any():
-        return lo
-    return float(np.clip(r[ok].max(), lo, hi))
+    def depth(self, r: float) -> float:
+        """mean_k max(r - D_k, 0), m."""
+        j = int(np.searchsorted(self.ds, r))  # D_k < r for the first j sorted values
+        return (r * j - self.prefix[j]) / self.m
+
+    def mean_clipped(self, r: float) -> float:
+        """mean_k min(D_k, r), m."""
+        j = int(np.searchsorted(self.ds, r))
+        return (self.prefix[j] + r * (self.m - j)) / self.m
+
+    def largest_within(self, rth: float, lo: float, hi: float) -> float:
+        """max r in [lo, hi] with g(r) <= rth; lo if even lo exceeds it."""
+        ds, m = self.ds, self.m
+        # on the piece where exactly j values lie below r: g(r) = (j*r - prefix[j]) / m
+        r = (m * rth + self.prefix[1:]) / np.arange(1, m + 1)
+        ok = (r >= ds) & (r <= np.append(ds[1:], np.inf))
+        if not ok.any():
+            return lo
+        return float(np.clip(r[ok].max(), lo, hi))
 
 
 class Cell:
