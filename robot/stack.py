@@ -215,8 +215,7 @@ def _check_sim_bus(bus: str, channel: str | None) -> None:
     if bus not in SIM_BUSES:
         raise StackError(f"--bus: {bus} reaches real wheel controllers, which cannot turn "
                          "simulated wheels; the simulator needs --bus virtual or serial "
-                         "(on a real base, vrmap drive runs the wheels; there is no driver "
-                         "for real laser scanners yet)")
+                         "(a real base: --bus socketcan --channel can0 --lidar FRONT,BACK)")
     if bus == "serial" and channel:
         raise StackError(f"--channel: {channel!r} is a real serial port; the simulator "
                          "needs --bus serial without --channel (a pty pair)")

@@ -110,6 +110,23 @@ def test_a_failed_move_ends_the_run_as_fault(lab):
     assert result.status == "fault" and "node 1" in result.message
 
 
+def test_a_failed_scan_ends_the_run_as_fault(lab):
+    from vrmap.base import SensorError
+
+    obstacles, bounds, start, goal, _ = lab
+
+    class Blind(PlanarBase):
+        def scan(self):
+            if self.clock > 1.0:  # after a few moves the front scanner dies
+                raise SensorError("/dev/ttyACM0: no answer within 1 s")
+            return super().scan()
+
+    gmap = GraphMap(Params())
+    result = Navigator(Blind(obstacles, bounds, start), gmap).run(goal)
+    assert result.status == "fault" and "ttyACM0" in result.message
+    assert gmap.visited[: gmap.n].sum() >= 1
+
+
 def test_result_dict_has_the_design_fields(lab):
     obstacles, bounds, start, goal, _ = lab
     d = Navigator(PlanarBase(obstacles, bounds, start), GraphMap(Params())).run(goal).to_dict()

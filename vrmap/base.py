@@ -10,6 +10,11 @@ from vrmap.scan import Scan
 MoveStatus = Literal["arrived", "stopped", "fault"]
 
 
+class SensorError(RuntimeError):
+    """A scan could not be taken (a scanner stopped answering, or answered garbage); the
+    message is one line naming the sensor. The navigator ends the run as a fault."""
+
+
 @dataclass(frozen=True)
 class MoveResult:
     """Outcome of one straight move.
@@ -34,7 +39,8 @@ class Base(Protocol):
         ...
 
     def scan(self) -> Scan:
-        """Take one merged scan of all range sensors at the current pose."""
+        """Take one merged scan of all range sensors at the current pose; SensorError if
+        a sensor fails."""
         ...
 
     def move_to(self, x: float, y: float) -> MoveResult:

@@ -1,4 +1,4 @@
-"""`vrmap` command line (DESIGN.md "Command line"). Exit 0 reached, 1 not reached, 2 bad input."""
+"""The `vrmap` command line. Exit status: 0 reached, 1 not reached, 2 bad input."""
 
 from __future__ import annotations
 
@@ -60,6 +60,9 @@ def build_parser() -> Parser:
     run.add_argument("--depth", type=int, help="RTA* look-ahead depth (default 0)")
     run.add_argument("--max-moves", type=int, help=f"default {DEFAULTS.max_moves}")
     add_robot(run)
+    run.add_argument("--lidar", metavar="PORTS",
+                     help="real base: the scanners' pyserial URLs, FRONT,BACK "
+                          "(e.g. /dev/ttyACM0,/dev/ttyACM1)")
     run.add_argument("--animate", action="store_true", help="also write run.gif")
     run.add_argument("--out", default="vrmap-out")
 

@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from vrmap.base import Base
+from vrmap.base import Base, SensorError
 from vrmap.freespace import free_distance
 from vrmap.graphmap import GOAL, GraphMap, KnownMap
 from vrmap.rtastar import RTAStar
@@ -86,7 +86,12 @@ class Navigator:
         try:
             while True:
                 if explore and not gmap.visited[current]:
-                    scan = base.scan()
+                    try:
+                        scan = base.scan()
+                    except SensorError as exc:
+                        base.stop()
+                        status, message = "fault", f"scan failed: {exc}"
+                        break
                     t0 = time.perf_counter()
                     d = free_distance(scan, gmap.xy[current], p.rho, p.m, p.rmax)
                     gmap.expand(current, d)

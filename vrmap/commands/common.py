@@ -9,7 +9,11 @@ from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
-from robot.stack import StackError, open_stack
+from robot.drive import DriveError
+from robot.hardware import hardware_bus, open_hardware_base
+from robot.lidar import SENSOR_LINKS
+from robot.stack import Stack, StackError, open_stack
+from robot.urg import UrgError
 from robot.world import World, WorldError, load_world
 from vrmap import mapfile
 from vrmap.commands.errors import CliError
@@ -98,9 +102,15 @@ def drive_trial(world: World, gmap: GraphMap, start, goal, args, out: Path,
     live = status_line(quiet=False)
     with atomic_path(out / "bus.log") as log:
         try:
-            stack = open_stack(world, mode=args.mode, bus=args.bus, channel=args.channel,
-                               seed=args.seed, fault=args.fault, gui=args.gui,
-                               bus_log=log if args.mode == "physics" else None, start=start)
+            if hasattr(args, "lidar") and hardware_bus(args.bus, args.channel):
+                stack = open_hardware(args, start, log)
+            elif getattr(args, "lidar", None):
+                raise CliError("--lidar: only on a real base; the simulator casts its own rays")
+            else:
+                stack = open_stack(world, mode=args.mode, bus=args.bus, channel=args.channel,
+                                   seed=args.seed, fault=args.fault, gui=args.gui,
+                                   bus_log=log if args.mode == "physics" else None,
+                                   start=start)
         except StackError as e:
             raise CliError(str(e)) from None
         with stack:
@@ -119,6 +129,33 @@ def drive_trial(world: World, gmap: GraphMap, start, goal, args, out: Path,
         if not log.exists():
             log.write_text("")  # kinematic mode: no bus, an empty log
     return result
+
+
+def open_hardware(args, start, log: Path) -> Stack:
+    """The real base at `start` (map frame, m, heading 0) as a Stack: wheels on
+    --bus/--channel, scanners on --lidar; the bus recorded to `log` once the wheels are up."""
+    if not args.lidar:
+        where = f"--bus {args.bus}" + (f" --channel {args.channel}" if args.channel else "")
+        raise CliError("--lidar: a real base needs its two scanners: --lidar FRONT,BACK "
+                       f"({where} drives real wheels)")
+    ports = args.lidar.split(",")
+    if len(ports) != len(SENSOR_LINKS) or not all(ports):
+        raise CliError(f"--lidar: expected FRONT,BACK ({len(SENSOR_LINKS)} ports), "
+                       f"got {args.lidar!r}")
+    for option, value in (("--mode", args.mode != "physics"), ("--fault", args.fault),
+                          ("--gui", args.gui)):
+        if value:
+            raise CliError(f"{option}: only for the simulator, not on a real base")
+    try:
+        base = open_hardware_base(args.bus, args.channel, ports, (*start, 0.0))
+    except UrgError as e:
+        raise CliError(f"--lidar: {e}") from None
+    except DriveError as e:
+        raise CliError(f"--bus {args.bus}: the wheels did not come up: {e}") from None
+    resources = contextlib.ExitStack()
+    resources.callback(base.close)
+    base.driver.transport.record(log)
+    return Stack(base, None, log, _resources=resources)
 
 
 def snapshot(gmap: GraphMap, world: World, current: int):

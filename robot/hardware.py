@@ -1,0 +1,230 @@
+"""The real base for the navigator: `HardwareBase`, a vrmap.base.Base on the wall clock.
+
+Wheels: a started `WheelDriver` (real ODrives over CAN or a UART). A background thread
+services it every `tick_s` s with time.monotonic() (feedback, supervision, setpoints
+every control period), so the controllers' watchdogs stay fed while the navigator
+thinks or the scanners read; each service also integrates the odometry (the encoder
+estimates through forward kinematics, `robot.drivetest.Odometry`). Everything else runs
+in the caller's thread and talks to the driver under one lock.
+
+Pose: odometry from the start pose given, (x m, y m, yaw rad) in map; yaw continuous.
+Moves: like `robot.bases.PhysicsBase.move_to`, a trapezoid followed by the Tracker at
+control_hz, fed back the odometry pose and holding the heading the base started with.
+Scans: two SCIP 2.0 scanners (`robot.urg.Urg`), their poses in base_link read from the
+URDF's laser links (`sensor_poses`).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from contextlib import ExitStack
+from pathlib import Path
+
+import numpy as np
+
+from robot.drive import WheelDriver
+from robot.drivetest import Odometry
+from robot.kinematics import URDF_PATH, OmniKinematics, saturate
+from robot.lidar import SENSOR_LINKS
+from robot.stack import SIM_BUSES, _check_bus_name, open_hardware_driver
+from robot.trajectory import Tracker
+from robot.urg import Urg
+from vrmap.base import MoveResult
+from vrmap.scan import Scan
+
+
+def hardware_bus(bus: str, channel: str | None) -> bool:
+    """True if `bus`/`channel` reaches real wheel controllers (not a simulated bus). Raises
+    StackError for an unknown or refused bus name."""
+    _check_bus_name(bus)
+    return bus not in SIM_BUSES or (bus == "serial" and bool(channel))
+
+
+def sensor_poses(urdf: Path | str = URDF_PATH, links: Sequence[str] = SENSOR_LINKS) -> np.ndarray:
+    """(k, 3) rows (x m, y m, yaw rad) of each link in `links` in base_link, from the fixed
+    joint that attaches it to base_link. Raises ValueError if a link is missing, not a
+    child of base_link, or not level (z up)."""
+    joints = {j.find("child").get("link"): j for j in ET.parse(urdf).getroot().iter("joint")}
+    rows = []
+    for link in links:
+        joint = joints.get(link)
+        if joint is None or joint.find("parent").get("link") != "base_link":
+            raise ValueError(f"{urdf}: no joint attaches {link} to base_link")
+        origin = joint.find("origin")
+        attrs = origin.attrib if origin is not None else {}
+        xyz = [float(v) for v in attrs.get("xyz", "0 0 0").split()]
+        roll, pitch, yaw = (float(v) for v in attrs.get("rpy", "0 0 0").split())
+        if max(abs(math.remainder(roll, math.tau)), abs(math.remainder(pitch, math.tau))) > 1e-6:
+            raise ValueError(f"{urdf}: {link} is not level (rpy {roll:g} {pitch:g} {yaw:g})")
+        rows.append((xyz[0], xyz[1], yaw))
+    return np.array(rows)
+
+
+class HardwareBase:
+    """A real omni base: `driver` (started), `kinematics`, `scanners` (one per row of
+    `sensor_poses`, in Scan.sensor order) at `start` (x m, y m, yaw rad in map).
+
+    It owns them: `close` (idempotent; also a context manager) stops the service thread,
+    zeros and idles the wheels, and closes the bus and the scanners. Move parameters as
+    PhysicsBase: v_max m/s, a_max m/s^2, gains kp, k_yaw 1/s; "arrived" within
+    settle_m of the target and slower than settle_speed m/s after the profile, "fault"
+    as soon as the driver reports one (it has stopped the wheels), and after the
+    profile's duration + timeout_s "arrived" if within tolerance_m, else "stopped".
+    """
+
+    def __init__(self, driver: WheelDriver, kinematics: OmniKinematics,
+                 scanners: Sequence[Urg], sensor_poses: np.ndarray,
+                 start: Sequence[float] = (0.0, 0.0, 0.0), control_hz: float = 100.0,
+                 tick_s: float = 0.001, v_max: float = 0.5, a_max: float = 0.5,
+                 kp: float = 3.0, k_yaw: float = 3.0, tolerance_m: float = 0.02,
+                 settle_m: float = 0.003, settle_speed: float = 0.005,
+                 timeout_s: float = 5.0) -> None:
+        if len(scanners) != len(sensor_poses):
+            raise ValueError(f"{len(scanners)} scanners for {len(sensor_poses)} sensor poses")
+        self.driver = driver
+        self.kinematics = kinematics
+        self.scanners = list(scanners)
+        self.sensor_poses = np.asarray(sensor_poses, dtype=float)
+        self.period = 1.0 / control_hz
+        self.tick_s = tick_s
+        self.v_max, self.a_max, self.kp, self.k_yaw = v_max, a_max, kp, k_yaw
+        self.tolerance_m = tolerance_m
+        self.settle_m = settle_m
+        self.settle_speed = settle_speed
+        self.timeout_s = timeout_s
+        self.yaw = float(start[2])
+        """Heading held during moves, rad."""
+        self._lock = threading.Lock()
+        self._odometry = Odometry(kinematics, start, driver.angles)
+        self._pose = self._odometry.pose.copy()
+        self._t0 = time.monotonic()
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._service, daemon=True, name="wheel-driver")
+        self._thread.start()
+
+    def pose(self) -> tuple[float, float, float]:
+        with self._lock:
+            return tuple(float(v) for v in self._pose)
+
+    def sim_time(self) -> float:
+        """Wall seconds since the base was created."""
+        return time.monotonic() - self._t0
+
+    def move_to(self, x: float, y: float) -> MoveResult:
+        start = self.pose()
+        tracker = Tracker(start[:2], (x, y), self.yaw, self.v_max, self.a_max, self.kp,
+                          self.k_yaw)
+        duration = tracker.profile.duration
+        t0 = next_control = time.monotonic()
+        last, travelled = start, 0.0
+        while True:
+            with self._lock:
+                fault = self.driver.fault
+                pose = tuple(float(v) for v in self._pose)
+                speed = math.hypot(*self.kinematics.forward(self.driver.velocities)[:2])
+            travelled += math.hypot(pose[0] - last[0], pose[1] - last[1])
+            last = pose
+            if fault is not None:
+                self._command(np.zeros(len(self.kinematics.geometry.joints)))
+                return MoveResult("fault", pose, travelled, fault)
+            t = time.monotonic() - t0
+            error = math.hypot(x - pose[0], y - pose[1])
+            if t >= duration and error <= self.settle_m and speed <= self.settle_speed:
+                self._command(np.zeros(len(self.kinematics.geometry.joints)))
+                return MoveResult("arrived", pose, travelled)
+            if t >= duration + self.timeout_s:
+                self._command(np.zeros(len(self.kinematics.geometry.joints)))
+                status = "arrived" if error <= self.tolerance_m else "stopped"
+                return MoveResult(status, pose, travelled, f"timeout {error:.3f} m from target")
+            speeds = self.kinematics.inverse(tracker.body_twist(t, pose))
+            self._command(saturate(speeds, self.kinematics.geometry.max_speed))
+            next_control += self.period
+            time.sleep(max(0.0, next_control - time.monotonic()))
+
+    def stop(self) -> None:
+        """Command zero wheel speed and wait until the base is at rest (at most 1 s)."""
+        self._command(np.zeros(len(self.kinematics.geometry.joints)))
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            with self._lock:
+                twist = self.kinematics.forward(self.driver.velocities)
+            if math.hypot(*twist[:2]) <= self.settle_speed and abs(twist[2]) < 0.02:
+                return
+            time.sleep(self.period)
+
+    def scan(self) -> Scan:
+        """Stop, then one scan of every scanner at the odometry pose, in map. Raises
+        robot.urg.UrgError if a scanner does not answer or answers corrupted."""
+        self.stop()
+        x, y, yaw = self.pose()
+        for scanner in self.scanners:
+            scanner.request()
+        readings = [scanner.receive() for scanner in self.scanners]
+        c, s = math.cos(yaw), math.sin(yaw)
+        origins, angles, sensor = [], [], []
+        for k, ((sx, sy, syaw), scanner) in enumerate(zip(self.sensor_poses, self.scanners,
+                                                            strict=True)):
+            n = len(scanner.angles)
+            origins.append(np.tile((x + c * sx - s * sy, y + s * sx + c * sy), (n, 1)))
+            angles.append(np.remainder(yaw + syaw + scanner.angles + math.pi, math.tau)
+                          - math.pi)
+            sensor.append(np.full(n, k))
+        return Scan(origins=np.concatenate(origins), angles=np.concatenate(angles),
+                    ranges=np.concatenate([r for r, _ in readings]),
+                    hits=np.concatenate([h for _, h in readings]),
+                    sensor=np.concatenate(sensor),
+                    max_range=max(scanner.max_range for scanner in self.scanners))
+
+    def close(self) -> None:
+        """Stop servicing, zero and idle the wheels, close the bus and the scanners."""
+        if self._done.is_set():
+            return
+        self._done.set()
+        self._thread.join()
+        with ExitStack() as resources:
+            for scanner in self.scanners:
+                resources.callback(scanner.close)
+            resources.callback(self.driver.transport.close)
+            self.driver.shutdown()
+
+    def __enter__(self) -> HardwareBase:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _command(self, speeds: np.ndarray) -> None:
+        with self._lock:
+            self.driver.set_speeds(speeds)
+
+    def _service(self) -> None:
+        while not self._done.is_set():
+            with self._lock:
+                self.driver.tick(time.monotonic())
+                self._pose = self._odometry.update(self.driver.angles)
+            time.sleep(self.tick_s)
+
+
+def open_hardware_base(bus: str, channel: str | None, lidar: Sequence[str],
+                       start: Sequence[float] = (0.0, 0.0, 0.0),
+                       urdf: Path | str = URDF_PATH) -> HardwareBase:
+    """The real base: the scanners at pyserial URLs `lidar` (in SENSOR_LINKS order, laser
+    on), then the wheel controllers on `bus`/`channel` (started), the geometry from
+    `urdf`. Raises UrgError naming a scanner port, StackError for the bus, DriveError if
+    the controllers do not come up; whatever was opened is closed again."""
+    kinematics = OmniKinematics.from_urdf(urdf)
+    poses = sensor_poses(urdf)
+    with ExitStack() as resources:
+        scanners = []
+        for url in lidar:
+            scanners.append(Urg(url))
+            resources.callback(scanners[-1].close)
+        driver = open_hardware_driver(bus, channel, tuple(range(len(kinematics.geometry.joints))))
+        resources.callback(driver.transport.close)
+        base = HardwareBase(driver, kinematics, scanners, poses, start)
+        resources.pop_all()
+    return base
