@@ -31,6 +31,7 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from vrmap.scan import Scan
 
@@ -193,8 +194,9 @@ def erode(profile: np.ndarray, rho: float, rmax: float) -> np.ndarray:
     sin_d, cos_d = _edge_angle_tables(m)
     rho2 = np.float32(rho * rho)
     wd = min(DENSE_WINDOW, m // 4)
-    k, neighbour = _dense_offsets(m, wd)
-    window = r[neighbour]  # (2*wd + 1, m): row i holds the bins offset by i - wd
+    k = np.abs(np.arange(-wd, wd + 1))[:, None]
+    # (2*wd + 1, m) view, no copy: row i holds the bins offset by i - wd from each direction
+    window = sliding_window_view(np.concatenate((r[m - wd:], r, r[:wd])), m)
     with np.errstate(invalid="ignore"):
         perp = window * sin_d[k]
         out = np.fmin.reduce(window * cos_d[k] - np.sqrt(rho2 - perp * perp), axis=0)
@@ -214,13 +216,6 @@ def erode(profile: np.ndarray, rho: float, rmax: float) -> np.ndarray:
                        np.concatenate((t, t)))
     # fmin turns no contact (NaN) into rmax
     return np.maximum(np.fmin(out, np.float32(rmax)), 0.0).astype(float)
-
-
-@functools.cache
-def _dense_offsets(m: int, wd: int) -> tuple[np.ndarray, np.ndarray]:
-    """|offset| as a column (2*wd + 1, 1), and the bin index at each offset of each direction."""
-    off = np.arange(-wd, wd + 1)[:, None]
-    return np.abs(off), (off + np.arange(m)[None, :]) % m
 
 
 @functools.cache
