@@ -8,10 +8,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from robot.bullet import p
-from robot.kinematics import OmniKinematics, saturate
+from robot.kinematics import OmniKinematics
 from robot.lidar import Lidar
+from robot.moves import DEFAULT_RULES, MoveRules, StraightMove
 from robot.sim import Simulator
-from robot.trajectory import Tracker, Trapezoid
+from robot.trajectory import Trapezoid
 from robot.wheels import Motor, Wheels
 from vrmap.base import MoveResult
 from vrmap.scan import Scan
@@ -115,39 +116,19 @@ class KinematicBase:
 class PhysicsBase:
     """Drives the simulated robot only through wheel velocity commands (robot.wheels.Wheels).
 
-    A move follows a trapezoid (v_max m/s, a_max m/s^2) with the Tracker (gains kp, k_yaw
-    1/s) at control_hz on the simulated clock, holding the heading the base had when it
-    was created; it then settles until within settle_m of the target and slower than
-    settle_speed m/s. Result: "arrived" if within tolerance_m, "fault" as soon as the
-    wheels report one (they are stopped), "stopped" if not arrived within the profile's
-    duration + timeout_s. The wheels are serviced every physics tick.
+    Each move is a `robot.moves.StraightMove` under `rules`, decided at control_hz on the
+    simulated clock with the simulator's true pose, holding the heading the base had when
+    it was created. The wheels are serviced every physics tick.
     """
 
-    def __init__(
-        self,
-        sim: Simulator,
-        lidar: Lidar,
-        wheels: Wheels,
-        control_hz: float = 100.0,
-        v_max: float = 0.5,
-        a_max: float = 0.5,
-        kp: float = 3.0,
-        k_yaw: float = 3.0,
-        tolerance_m: float = 0.02,
-        settle_m: float = 0.003,
-        settle_speed: float = 0.005,
-        timeout_s: float = 5.0,
-    ) -> None:
+    def __init__(self, sim: Simulator, lidar: Lidar, wheels: Wheels,
+                 control_hz: float = 100.0, rules: MoveRules = DEFAULT_RULES) -> None:
         self.sim = sim
         self.lidar = lidar
         self.wheels = wheels
         self.kinematics = OmniKinematics(sim.geometry)
         self.period = 1.0 / control_hz
-        self.v_max, self.a_max, self.kp, self.k_yaw = v_max, a_max, kp, k_yaw
-        self.tolerance_m = tolerance_m
-        self.settle_m = settle_m
-        self.settle_speed = settle_speed
-        self.timeout_s = timeout_s
+        self.rules = rules
         self.yaw = sim.pose()[2]
         self._t0 = sim.time
 
@@ -165,42 +146,26 @@ class PhysicsBase:
         self.sim.step()
 
     def move_to(self, x: float, y: float) -> MoveResult:
-        start = self.sim.pose()
-        tracker = Tracker(start[:2], (x, y), self.yaw, self.v_max, self.a_max, self.kp, self.k_yaw)
-        t0 = self.sim.time
-        deadline = tracker.profile.duration + self.timeout_s
-        last, travelled = np.array(start[:2]), 0.0
-        next_control = t0
+        move = StraightMove(self.sim.pose(), (x, y), self.yaw, self.kinematics, self.rules)
+        t0 = next_control = self.sim.time
         while True:
             if self.sim.time + 1e-9 >= next_control:
                 next_control += self.period
                 fault = self.wheels.fault()
-                pose = self.sim.pose()
-                travelled += float(np.hypot(*(np.array(pose[:2]) - last)))
-                last = np.array(pose[:2])
-                if fault is not None:
-                    self.wheels.stop()
-                    return MoveResult("fault", pose, travelled, fault)
-                t = self.sim.time - t0
-                error = math.hypot(x - pose[0], y - pose[1])
-                if t >= tracker.profile.duration and self._settled(error):
-                    self.wheels.command(np.zeros(len(self.kinematics.geometry.joints)))
-                    return MoveResult("arrived", pose, travelled)
-                if t >= deadline:
-                    self.wheels.command(np.zeros(len(self.kinematics.geometry.joints)))
-                    status = "arrived" if error <= self.tolerance_m else "stopped"
-                    return MoveResult(status, pose, travelled, f"timeout {error:.3f} m from target")
-                speeds = self.kinematics.inverse(tracker.body_twist(t, pose))
-                self.wheels.command(saturate(speeds, self.kinematics.geometry.max_speed))
+                decision = move.update(self.sim.time - t0, self.sim.pose(), self.sim.twist(),
+                                       fault)
+                if isinstance(decision, MoveResult):
+                    if fault is not None:
+                        self.wheels.stop()
+                    else:
+                        self.wheels.command(np.zeros(len(self.kinematics.geometry.joints)))
+                    return decision
+                self.wheels.command(decision)
             self._tick()
-
-    def _settled(self, error: float) -> bool:
-        vx, vy, wz = self.sim.twist()
-        return error <= self.settle_m and math.hypot(vx, vy) <= self.settle_speed and abs(wz) < 0.02
 
     def stop(self) -> None:
         """Command zero wheel speed and let the base come to rest (at most 1 s)."""
         self.wheels.command(np.zeros(len(self.kinematics.geometry.joints)))
         end = self.sim.time + 1.0
-        while self.sim.time < end and math.hypot(*self.sim.twist()[:2]) > self.settle_speed:
+        while self.sim.time < end and not self.rules.at_rest(self.sim.twist()):
             self._tick()

@@ -8,8 +8,9 @@ estimates through forward kinematics, `robot.drivetest.Odometry`). Everything el
 in the caller's thread and talks to the driver under one lock.
 
 Pose: odometry from the start pose given, (x m, y m, yaw rad) in map; yaw continuous.
-Moves: like `robot.bases.PhysicsBase.move_to`, a trapezoid followed by the Tracker at
-control_hz, fed back the odometry pose and holding the heading the base started with.
+Moves: `robot.moves.StraightMove` (the same rules as PhysicsBase) at control_hz, fed back
+the odometry pose and the twist from the encoders, holding the heading the base started
+with.
 Scans: two SCIP 2.0 scanners (`robot.urg.Urg`), their poses in base_link read from the
 URDF's laser links (`sensor_poses`).
 """
@@ -28,10 +29,10 @@ import numpy as np
 
 from robot.drive import WheelDriver
 from robot.drivetest import Odometry
-from robot.kinematics import URDF_PATH, OmniKinematics, saturate
+from robot.kinematics import URDF_PATH, OmniKinematics
 from robot.lidar import SENSOR_LINKS
+from robot.moves import DEFAULT_RULES, MoveRules, StraightMove
 from robot.stack import SIM_BUSES, _check_bus_name, open_hardware_driver
-from robot.trajectory import Tracker
 from robot.urg import Urg
 from vrmap.base import MoveResult
 from vrmap.scan import Scan
@@ -69,20 +70,13 @@ class HardwareBase:
     `sensor_poses`, in Scan.sensor order) at `start` (x m, y m, yaw rad in map).
 
     It owns them: `close` (idempotent; also a context manager) stops the service thread,
-    zeros and idles the wheels, and closes the bus and the scanners. Move parameters as
-    PhysicsBase: v_max m/s, a_max m/s^2, gains kp, k_yaw 1/s; "arrived" within
-    settle_m of the target and slower than settle_speed m/s after the profile, "fault"
-    as soon as the driver reports one (it has stopped the wheels), and after the
-    profile's duration + timeout_s "arrived" if within tolerance_m, else "stopped".
+    zeros and idles the wheels, and closes the bus and the scanners. Moves follow `rules`.
     """
 
     def __init__(self, driver: WheelDriver, kinematics: OmniKinematics,
                  scanners: Sequence[Urg], sensor_poses: np.ndarray,
                  start: Sequence[float] = (0.0, 0.0, 0.0), control_hz: float = 100.0,
-                 tick_s: float = 0.001, v_max: float = 0.5, a_max: float = 0.5,
-                 kp: float = 3.0, k_yaw: float = 3.0, tolerance_m: float = 0.02,
-                 settle_m: float = 0.003, settle_speed: float = 0.005,
-                 timeout_s: float = 5.0) -> None:
+                 tick_s: float = 0.001, rules: MoveRules = DEFAULT_RULES) -> None:
         if len(scanners) != len(sensor_poses):
             raise ValueError(f"{len(scanners)} scanners for {len(sensor_poses)} sensor poses")
         self.driver = driver
@@ -91,11 +85,7 @@ class HardwareBase:
         self.sensor_poses = np.asarray(sensor_poses, dtype=float)
         self.period = 1.0 / control_hz
         self.tick_s = tick_s
-        self.v_max, self.a_max, self.kp, self.k_yaw = v_max, a_max, kp, k_yaw
-        self.tolerance_m = tolerance_m
-        self.settle_m = settle_m
-        self.settle_speed = settle_speed
-        self.timeout_s = timeout_s
+        self.rules = rules
         self.yaw = float(start[2])
         """Heading held during moves, rad."""
         self._lock = threading.Lock()
@@ -115,33 +105,18 @@ class HardwareBase:
         return time.monotonic() - self._t0
 
     def move_to(self, x: float, y: float) -> MoveResult:
-        start = self.pose()
-        tracker = Tracker(start[:2], (x, y), self.yaw, self.v_max, self.a_max, self.kp,
-                          self.k_yaw)
-        duration = tracker.profile.duration
+        move = StraightMove(self.pose(), (x, y), self.yaw, self.kinematics, self.rules)
         t0 = next_control = time.monotonic()
-        last, travelled = start, 0.0
         while True:
             with self._lock:
                 fault = self.driver.fault
                 pose = tuple(float(v) for v in self._pose)
-                speed = math.hypot(*self.kinematics.forward(self.driver.velocities)[:2])
-            travelled += math.hypot(pose[0] - last[0], pose[1] - last[1])
-            last = pose
-            if fault is not None:
+                twist = self.kinematics.forward(self.driver.velocities)
+            decision = move.update(time.monotonic() - t0, pose, twist, fault)
+            if isinstance(decision, MoveResult):
                 self._command(np.zeros(len(self.kinematics.geometry.joints)))
-                return MoveResult("fault", pose, travelled, fault)
-            t = time.monotonic() - t0
-            error = math.hypot(x - pose[0], y - pose[1])
-            if t >= duration and error <= self.settle_m and speed <= self.settle_speed:
-                self._command(np.zeros(len(self.kinematics.geometry.joints)))
-                return MoveResult("arrived", pose, travelled)
-            if t >= duration + self.timeout_s:
-                self._command(np.zeros(len(self.kinematics.geometry.joints)))
-                status = "arrived" if error <= self.tolerance_m else "stopped"
-                return MoveResult(status, pose, travelled, f"timeout {error:.3f} m from target")
-            speeds = self.kinematics.inverse(tracker.body_twist(t, pose))
-            self._command(saturate(speeds, self.kinematics.geometry.max_speed))
+                return decision
+            self._command(decision)
             next_control += self.period
             time.sleep(max(0.0, next_control - time.monotonic()))
 
@@ -152,7 +127,7 @@ class HardwareBase:
         while time.monotonic() < end:
             with self._lock:
                 twist = self.kinematics.forward(self.driver.velocities)
-            if math.hypot(*twist[:2]) <= self.settle_speed and abs(twist[2]) < 0.02:
+            if self.rules.at_rest(twist):
                 return
             time.sleep(self.period)
 
