@@ -59,7 +59,8 @@ def save_map_figure(out: str | Path, gmap: GraphMap, **kwargs) -> None:
     bounds = kwargs.get("bounds")
     if bounds is not None:
         w, h = bounds[2] - bounds[0], bounds[3] - bounds[1]
-        size = (min(14, max(6, 1.6 * w)), min(14, max(3.5, 1.6 * h + 1)))
+        width = min(14.0, max(6.0, 1.6 * w))
+        size = (width, min(14.0, max(3.5, width * h / w + 1.0)))  # keep the map's aspect
     else:
         size = (8, 6)
     fig, ax = plt.subplots(figsize=size, dpi=110)
