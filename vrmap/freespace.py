@@ -196,10 +196,15 @@ def erode(profile: np.ndarray, rho: float, rmax: float) -> np.ndarray:
     wd = min(DENSE_WINDOW, m // 4)
     k = np.abs(np.arange(-wd, wd + 1))[:, None]
     # (2*wd + 1, m) view, no copy: row i holds the bins offset by i - wd from each direction
-    window = sliding_window_view(np.concatenate((r[m - wd:], r, r[:wd])), m)
+    padded = np.concatenate((r[m - wd:], r, r[:wd]))
+    window = sliding_window_view(padded, m)
     with np.errstate(invalid="ignore"):
-        perp = window * sin_d[k]
-        out = np.fmin.reduce(window * cos_d[k] - np.sqrt(rho2 - perp * perp), axis=0)
+        chord = sliding_window_view(padded * padded, m) * (sin_d * sin_d)[k]  # (r sin)^2
+        np.subtract(rho2, chord, out=chord)
+        np.sqrt(chord, out=chord)
+        contact = window * cos_d[k]
+        np.subtract(contact, chord, out=contact)
+        out = np.fmin.reduce(contact, axis=0)
         # bins that a disk can touch beyond the dense window: asin(rho / r) > wd*dtheta
         reach = np.arcsin(np.minimum(1.0, rho / r))
         far = np.minimum((reach / dtheta + 0.5).astype(np.int32), m // 4) - wd
