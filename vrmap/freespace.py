@@ -198,11 +198,12 @@ def erode(profile: np.ndarray, rho: float, rmax: float) -> np.ndarray:
     # (2*wd + 1, m) view, no copy: row i holds the bins offset by i - wd from each direction
     padded = np.concatenate((r[m - wd:], r, r[:wd]))
     window = sliding_window_view(padded, m)
+    chord, contact = _scratch(2 * wd + 1, m)
     with np.errstate(invalid="ignore"):
-        chord = sliding_window_view(padded * padded, m) * (sin_d * sin_d)[k]  # (r sin)^2
+        np.multiply(sliding_window_view(padded * padded, m), (sin_d * sin_d)[k], out=chord)
         np.subtract(rho2, chord, out=chord)
-        np.sqrt(chord, out=chord)
-        contact = window * cos_d[k]
+        np.sqrt(chord, out=chord)  # sqrt(rho^2 - (r sin)^2), NaN where no contact
+        np.multiply(window, cos_d[k], out=contact)
         np.subtract(contact, chord, out=contact)
         out = np.fmin.reduce(contact, axis=0)
         # bins that a disk can touch beyond the dense window: asin(rho / r) > wd*dtheta
@@ -221,6 +222,13 @@ def erode(profile: np.ndarray, rho: float, rmax: float) -> np.ndarray:
                        np.concatenate((t, t)))
     # fmin turns no contact (NaN) into rmax
     return np.maximum(np.fmin(out, np.float32(rmax)), 0.0).astype(float)
+
+
+@functools.cache
+def _scratch(rows: int, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Two float32 (rows, m) work arrays, allocated once: fresh ones cost more in page
+    faults than the arithmetic done in them. Single-threaded use only."""
+    return np.empty((rows, m), np.float32), np.empty((rows, m), np.float32)
 
 
 @functools.cache
