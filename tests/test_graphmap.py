@@ -77,11 +77,11 @@ def test_rule_b_links_two_cells_covering_the_segment_together():
     a, b = gmap.add_node(0, 0), gmap.add_node(1.8, 0)
     gmap.set_cell(a, Cell(gmap.xy[a], 1.0, f))
     gmap.set_cell(b, Cell(gmap.xy[b], 1.0, f))
-    gmap._link_visited(b)
+    gmap._link_visited(b, np.array([a]))
     assert b in gmap.adj[a]  # 1.0 + 1.0 >= 1.8
     c = gmap.add_node(4.1, 0)
     gmap.set_cell(c, Cell(gmap.xy[c], 1.0, f))
-    gmap._link_visited(c)
+    gmap._link_visited(c, np.array([a, b]))
     assert c not in gmap.adj[b]  # 1.0 + 1.0 < 2.3: a gap between the cells
 
 

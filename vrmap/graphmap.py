@@ -132,7 +132,8 @@ class GraphMap:
         if near.size:
             return int(near[0])
         nid = self.add_node(x, y)
-        self._link_into_cells(np.array([nid]))
+        self._link_into_cells(np.array([nid]),
+                              self.visited_index.within(self.xy, x, y, self.max_radius))
         return nid
 
     def goal_in_cell(self, nid: int) -> bool:
@@ -155,11 +156,17 @@ class GraphMap:
         p = self.params
         cell = Cell.from_free_distance(self.xy[nid], d, p.rmin, p.rmax, p.rth)
         self.set_cell(nid, cell)
+        # one neighbourhood query serves every rule: nodes whose cells, or whose links to
+        # a point of this cell, can matter
+        near = self.index.within(self.xy, *cell.center, cell.radius + max(self.max_radius,
+                                                                         p.merge))
+        near = near[near != nid]
+        visited_near = near[self.visited[near]]
         boundary = self._proposals(cell)
-        boundary = boundary[~self._inside_other_cells(boundary, nid)]  # A-3
-        new = self._add_merged(cell.center, boundary)
-        self._link_visited(nid)
-        self._link_into_cells(new, exclude=nid)
+        boundary = boundary[~self._inside_cells(boundary, visited_near)]  # A-3
+        new = self._add_merged(cell.center, boundary, np.append(near, nid))
+        self._link_visited(nid, np.concatenate((near, new)))
+        self._link_into_cells(new, visited_near)
         if self.goal is not None:
             self._link_goal_if_inside(nid)
         return new.tolist()
@@ -202,18 +209,13 @@ class GraphMap:
         occlusion = abs(cell.f[k0] - cell.f[k1]) > self.params.jump
         return (angle, radius) if (big[k0] and big[k1]) or occlusion else None
 
-    def _inside_other_cells(self, points: np.ndarray, nid: int) -> np.ndarray:
-        """(k,) True where a point lies in the cell of a visited node other than `nid`."""
+    def _inside_cells(self, points: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """(k,) True where a point lies in the cell of one of the visited nodes `cells`."""
         inside = np.zeros(len(points), bool)
-        if len(points) == 0:
+        if len(points) == 0 or cells.size == 0:
             return inside
-        c = self.xy[nid]
-        others = self.visited_index.within(self.xy, *c, self.radius[nid] + self.max_radius)
-        others = others[others != nid]
-        if others.size == 0:
-            return inside
-        pi, ci = np.divmod(np.arange(len(points) * others.size), others.size)
-        ci = others[ci]
+        pi, ci = np.divmod(np.arange(len(points) * cells.size), cells.size)
+        ci = cells[ci]
         d = points[pi] - self.xy[ci]
         dist = np.hypot(d[:, 0], d[:, 1])
         close = dist <= self.radius[ci]
@@ -222,9 +224,11 @@ class GraphMap:
         np.logical_or.at(inside, pi, dist <= ext)
         return inside
 
-    def _add_merged(self, center: np.ndarray, boundary: np.ndarray) -> np.ndarray:
-        """Inset each boundary point toward `center`, drop those within `merge` of a node or of
-        an earlier proposal, add the rest as unvisited nodes; their ids."""
+    def _add_merged(self, center: np.ndarray, boundary: np.ndarray,
+                    near: np.ndarray) -> np.ndarray:
+        """Inset each boundary point toward `center`, drop those within `merge` of a node in
+        `near` (all nodes close enough to matter) or of an earlier proposal, add the rest as
+        unvisited nodes; their ids."""
         if len(boundary) == 0:
             return np.zeros(0, int)
         v = boundary - center
@@ -233,8 +237,7 @@ class GraphMap:
             scale = np.where(r > 0, (r - np.minimum(self.params.inset, r * INSET_SHARE)) / r, 0.0)
         pts = center + v * scale[:, None]
         merge = self.params.merge
-        reach = float(r.max()) + merge
-        existing = self.xy[self.index.within(self.xy, *center, reach)]
+        existing = self.xy[near]
         if len(existing):
             gap = np.linalg.norm(pts[:, None, :] - existing[None, :, :], axis=2).min(axis=1)
             pts = pts[gap >= merge]
@@ -244,11 +247,9 @@ class GraphMap:
                 new.append(self.add_node(float(x), float(y)))
         return np.array(new, int)
 
-    def _link_visited(self, nid: int) -> None:
-        """Rule B for the newly visited `nid` against every node within reach."""
+    def _link_visited(self, nid: int, cand: np.ndarray) -> None:
+        """Rule B for the newly visited `nid` against the nodes `cand` (all within reach)."""
         c = self.xy[nid]
-        cand = self.index.within(self.xy, *c, self.radius[nid] + self.max_radius)
-        cand = cand[cand != nid]
         if cand.size == 0:
             return
         d = self.xy[cand] - c
@@ -259,18 +260,21 @@ class GraphMap:
         for j in cand[own + theirs >= dist * (1 - LINK_TOLERANCE)]:
             self.link(nid, int(j))
 
-    def _link_into_cells(self, nodes: np.ndarray, exclude: int = GOAL) -> None:
-        """Rule B for unvisited `nodes`: link to each visited node whose cell holds the segment."""
-        for u in nodes:
-            vs = self.visited_index.within(self.xy, *self.xy[u], self.max_radius)
-            vs = vs[vs != exclude]
-            if vs.size == 0:
-                continue
-            d = self.xy[u] - self.xy[vs]
-            dist = np.hypot(d[:, 0], d[:, 1])
-            ext = polygon_extent(self.f, vs, np.arctan2(d[:, 1], d[:, 0]))
-            for v in vs[ext >= dist * (1 - LINK_TOLERANCE)]:
-                self.link(int(u), int(v))
+    def _link_into_cells(self, nodes: np.ndarray, cells: np.ndarray) -> None:
+        """Rule B for unvisited `nodes`: link each to every visited node in `cells` whose
+        cell holds the whole segment."""
+        if nodes.size == 0 or cells.size == 0:
+            return
+        ui, vi = np.divmod(np.arange(nodes.size * cells.size), cells.size)
+        u, v = nodes[ui], cells[vi]
+        d = self.xy[u] - self.xy[v]
+        dist = np.hypot(d[:, 0], d[:, 1])
+        close = dist <= self.radius[v]
+        u, v, d, dist = u[close], v[close], d[close], dist[close]
+        ext = polygon_extent(self.f, v, np.arctan2(d[:, 1], d[:, 0]))
+        held = ext >= dist * (1 - LINK_TOLERANCE)
+        for a, b in zip(u[held].tolist(), v[held].tolist(), strict=True):
+            self.link(a, b)
 
     def _link_goal_if_inside(self, v: int) -> None:
         d = self.goal - self.xy[v]
