@@ -131,7 +131,7 @@ class IdealMotor:
         return self.speed
 
 
-def test_real_base_path_runs_on_the_wall_clock_and_feeds_back_odometry():
+def test_real_base_path_runs_on_the_wall_clock_and_feeds_back_odometry(frozen_gc):
     """Emulated controllers with ideal motors in a thread stand in for three ODrives."""
     ports = [open_transport("virtual", "drive-hw-test") for _ in range(3)]
     controllers = [WheelController(port, IdealMotor(), node) for node, port in enumerate(ports)]

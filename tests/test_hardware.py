@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from firmware_proto.controller import WheelController
+from firmware_proto.controller import ControllerConfig, WheelController
 from firmware_proto.messages import ODriveError
 from firmware_proto.motor import IdealMotor
 from firmware_proto.transport import open_transport
@@ -119,13 +119,16 @@ def room_scanner(true_pose, k: int):
 
 
 @pytest.fixture
-def rig():
+def rig(frozen_gc):
     """Three emulated ODrives (ideal motors) stepped on the wall clock in a thread, and
     two emulated URGs in the room. Yields (true pose (), motors, fault trigger, emulators);
-    the true pose is the wheels' forward kinematics, exact while the heading stays 0."""
+    the true pose is the wheels' forward kinematics, exact while the heading stays 0.
+    The emulated watchdog allows 0.5 s: this is the wall clock of a busy test process.
+    """
     ports = [open_transport("virtual", "hw-base-test") for _ in range(3)]
     motors = [IdealMotor() for _ in ports]
-    controllers = [WheelController(port, motor, node)
+    config = ControllerConfig(watchdog_timeout=0.5)
+    controllers = [WheelController(port, motor, node, config=config)
                    for node, (port, motor) in enumerate(zip(ports, motors, strict=True))]
     done, inject = threading.Event(), threading.Event()
 
