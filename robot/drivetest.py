@@ -30,6 +30,7 @@ from robot.kinematics import URDF_PATH, OmniKinematics, body_to_world, saturate,
 from robot.patterns import Pattern
 from robot.sim import Simulator
 from robot.stack import open_hardware_driver, open_stack
+from robot.trajectory import feedback_twist
 from robot.wheels import Wheels
 from robot.world import World
 
@@ -246,9 +247,7 @@ def run(pattern: Pattern, kinematics: OmniKinematics, wheels: Wheels, rig: Rig, 
             pose = odom if truth is None else np.array(truth)
             ref, feed_forward = pattern.sample(t)
             ref = compose(start, ref)
-            world = body_to_world(feed_forward, start[2])
-            world[:2] += kp * (ref[:2] - pose[:2])
-            world[2] += k_yaw * math.remainder(ref[2] - pose[2], math.tau)
+            world = feedback_twist(ref, body_to_world(feed_forward, start[2]), pose, kp, k_yaw)
             speeds = kinematics.inverse(world_to_body(world, pose[2]))
             command = saturate(speeds, limit)
             wheels.command(command)

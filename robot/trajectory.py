@@ -9,6 +9,16 @@ import numpy as np
 from robot.kinematics import world_to_body
 
 
+def feedback_twist(reference, feed_forward, pose, kp: float, k_yaw: float) -> np.ndarray:
+    """World-frame (vx, vy, wz) that follows `reference` (x, y, yaw): the feed-forward twist
+    plus kp (1/s) times the position error and k_yaw (1/s) times the heading error of the
+    measured `pose` (x, y, yaw; map frame, m and rad)."""
+    return np.array([
+        feed_forward[0] + kp * (reference[0] - pose[0]),
+        feed_forward[1] + kp * (reference[1] - pose[1]),
+        feed_forward[2] + k_yaw * math.remainder(reference[2] - pose[2], math.tau)])
+
+
 class Trapezoid:
     """Speed profile for a rest-to-rest straight move of `distance` m.
 
@@ -81,9 +91,8 @@ class Tracker:
     def world_twist(self, t: float, pose: tuple[float, float, float]) -> np.ndarray:
         """Commanded (vx, vy, wz) in map for the measured pose (x, y, yaw) at time t."""
         position, velocity = self.reference(t)
-        v = velocity + self.kp * (position - np.asarray(pose[:2]))
-        heading_error = math.remainder(self.yaw - pose[2], math.tau)
-        return np.array([v[0], v[1], self.k_yaw * heading_error])
+        return feedback_twist((position[0], position[1], self.yaw),
+                              (velocity[0], velocity[1], 0.0), pose, self.kp, self.k_yaw)
 
     def body_twist(self, t: float, pose: tuple[float, float, float]) -> np.ndarray:
         """Commanded (vx, vy, wz) in base_link for the measured pose at time t."""
