@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import json
+import threading
+import time
 from pathlib import Path
 
 import pytest
 import shapely
+
+from firmware_proto.controller import ControllerConfig, WheelController
+from firmware_proto.motor import IdealMotor
+from firmware_proto.transport import open_transport
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -31,3 +38,40 @@ def frozen_gc():
     gc.freeze()
     yield
     gc.unfreeze()
+
+
+@contextlib.contextmanager
+def emulated_odrives(channel: str, nodes: int = 3):
+    """Emulated ODrives with ideal motors on virtual CAN `channel`, stepped on the wall clock
+    in a thread, as real ones would run beside the host. Yields (motors, controllers, faults):
+    set `faults[node]` to an ODriveError code to raise it in that controller. The watchdog
+    allows 0.5 s: this is the wall clock of a busy test process."""
+    ports = [open_transport("virtual", channel) for _ in range(nodes)]
+    motors = [IdealMotor() for _ in ports]
+    config = ControllerConfig(watchdog_timeout=0.5)
+    controllers = [WheelController(port, motor, node, config=config)
+                   for node, (port, motor) in enumerate(zip(ports, motors, strict=True))]
+    faults: dict[int, int] = {}
+    done = threading.Event()
+
+    def firmware() -> None:
+        last = time.monotonic()
+        while not done.is_set():
+            now = time.monotonic()
+            for node in list(faults):
+                controllers[node].inject_error(faults.pop(node))
+            for motor, controller in zip(motors, controllers, strict=True):
+                motor.advance(now - last)
+                controller.step(now)
+            last = now
+            time.sleep(0.0005)
+
+    thread = threading.Thread(target=firmware, daemon=True)
+    thread.start()
+    try:
+        yield motors, controllers, faults
+    finally:
+        done.set()
+        thread.join()
+        for port in ports:
+            port.close()

@@ -5,19 +5,16 @@ import math
 import re
 import subprocess
 import sys
-import threading
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from firmware_proto.controller import WheelController
-from firmware_proto.transport import open_transport
 from robot import patterns
 from robot.calibration import calibrate
 from robot.drivetest import drive_hardware, drive_sim, turn_radius
 from robot.kinematics import URDF_PATH, OmniKinematics
+from tests.conftest import emulated_odrives
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -108,50 +105,10 @@ def test_bad_input_exits_2_with_one_line(args, words, tmp_path):
     assert not (tmp_path / "drive.csv").exists()
 
 
-class IdealMotor:
-    """A wheel that turns exactly as commanded, on the wall clock."""
-
-    def __init__(self) -> None:
-        self.speed, self.angle, self.at = 0.0, 0.0, time.monotonic()
-
-    def _advance(self) -> None:
-        now = time.monotonic()
-        self.angle += self.speed * (now - self.at)
-        self.at = now
-
-    def set_velocity(self, rad_s: float, max_torque: float) -> None:
-        self._advance()
-        self.speed = rad_s
-
-    def position(self) -> float:
-        self._advance()
-        return self.angle
-
-    def velocity(self) -> float:
-        return self.speed
-
-
 def test_real_base_path_runs_on_the_wall_clock_and_feeds_back_odometry(frozen_gc):
     """Emulated controllers with ideal motors in a thread stand in for three ODrives."""
-    ports = [open_transport("virtual", "drive-hw-test") for _ in range(3)]
-    controllers = [WheelController(port, IdealMotor(), node) for node, port in enumerate(ports)]
-    done = threading.Event()
-
-    def firmware() -> None:
-        while not done.is_set():
-            for controller in controllers:
-                controller.step(time.monotonic())
-            time.sleep(0.0005)
-
-    thread = threading.Thread(target=firmware, daemon=True)
-    thread.start()
-    try:
+    with emulated_odrives("drive-hw-test"):
         kinematics = OmniKinematics.from_urdf()
         record = drive_hardware(patterns.line(0.3, 0.5), kinematics, "virtual", "drive-hw-test")
-    finally:
-        done.set()
-        thread.join()
-        for port in ports:
-            port.close()
     assert record.fault is None and record.truth is None
     assert record.odometry[-1, :2] == pytest.approx((0.3, 0.0), abs=0.01)

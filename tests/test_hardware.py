@@ -4,17 +4,13 @@ HardwareBase against emulated ODrives (wall clock, a thread) and two emulated UR
 import math
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from firmware_proto.controller import ControllerConfig, WheelController
 from firmware_proto.messages import ODriveError
-from firmware_proto.motor import IdealMotor
-from firmware_proto.transport import open_transport
 from robot.hardware import HardwareBase, open_hardware_base, sensor_poses
 from robot.kinematics import OmniKinematics
 from robot.urg import (
@@ -29,6 +25,7 @@ from robot.urg import (
     ranges_from_mm,
 )
 from robot.urg_emulator import UrgEmulator
+from tests.conftest import emulated_odrives
 from vrmap.graphmap import GraphMap
 from vrmap.navigator import Navigator
 from vrmap.params import Params
@@ -120,46 +117,21 @@ def room_scanner(true_pose, k: int):
 
 @pytest.fixture
 def rig(frozen_gc):
-    """Three emulated ODrives (ideal motors) stepped on the wall clock in a thread, and
-    two emulated URGs in the room. Yields (true pose (), motors, fault trigger, emulators);
-    the true pose is the wheels' forward kinematics, exact while the heading stays 0.
-    The emulated watchdog allows 0.5 s: this is the wall clock of a busy test process.
-    """
-    ports = [open_transport("virtual", "hw-base-test") for _ in range(3)]
-    motors = [IdealMotor() for _ in ports]
-    config = ControllerConfig(watchdog_timeout=0.5)
-    controllers = [WheelController(port, motor, node, config=config)
-                   for node, (port, motor) in enumerate(zip(ports, motors, strict=True))]
-    done, inject = threading.Event(), threading.Event()
+    """Three emulated ODrives on "hw-base-test" (see conftest.emulated_odrives) and two
+    emulated URGs in the room. Yields (true pose (), motors, faults, emulators); the true
+    pose is the wheels' forward kinematics, exact while the heading stays 0."""
+    with emulated_odrives("hw-base-test") as (motors, _, faults):
+        kinematics = OmniKinematics.from_urdf()
 
-    def firmware() -> None:
-        last = time.monotonic()
-        while not done.is_set():
-            now = time.monotonic()
-            if inject.is_set():
-                controllers[1].inject_error(ODriveError.DRV_FAULT)
-                inject.clear()
-            for motor, controller in zip(motors, controllers, strict=True):
-                motor.advance(now - last)
-                controller.step(now)
-            last = now
-            time.sleep(0.0005)
+        def true_pose() -> np.ndarray:
+            return kinematics.forward([motor.position() for motor in motors])
 
-    thread = threading.Thread(target=firmware, daemon=True)
-    thread.start()
-    kinematics = OmniKinematics.from_urdf()
-
-    def true_pose() -> np.ndarray:
-        return kinematics.forward([motor.position() for motor in motors])
-
-    emulators = [UrgEmulator(room_scanner(true_pose, k)) for k in range(2)]
-    try:
-        yield true_pose, motors, inject, emulators
-    finally:
-        done.set()
-        thread.join()
-        for closeable in (*emulators, *ports):
-            closeable.close()
+        emulators = [UrgEmulator(room_scanner(true_pose, k)) for k in range(2)]
+        try:
+            yield true_pose, motors, faults, emulators
+        finally:
+            for emulator in emulators:
+                emulator.close()
 
 
 def check_scan(scan, pose):
@@ -206,10 +178,10 @@ def test_hardware_base_moves_by_odometry_and_scans_the_room_in_map(rig):
 
 
 def test_a_wheel_fault_ends_the_move_at_once(rig):
-    _, motors, inject, emulators = rig
+    _, motors, faults, emulators = rig
     with open_hardware_base("virtual", "hw-base-test", [e.path for e in emulators]) as base:
         assert isinstance(base, HardwareBase)
-        inject.set()
+        faults[1] = ODriveError.DRV_FAULT
         t0 = time.monotonic()
         result = base.move_to(1.0, 0.0)
         assert result.status == "fault" and "wheel 1 (node 1)" in result.message
