@@ -32,17 +32,10 @@ from robot.drivetest import Odometry
 from robot.kinematics import URDF_PATH, OmniKinematics
 from robot.lidar import SENSOR_LINKS
 from robot.moves import DEFAULT_RULES, MoveRules, StraightMove
-from robot.stack import SIM_BUSES, _check_bus_name, open_hardware_driver
+from robot.stack import open_hardware_driver
 from robot.urg import Urg
 from vrmap.base import MoveResult
 from vrmap.scan import Scan
-
-
-def hardware_bus(bus: str, channel: str | None) -> bool:
-    """True if `bus`/`channel` reaches real wheel controllers (not a simulated bus). Raises
-    StackError for an unknown or refused bus name."""
-    _check_bus_name(bus)
-    return bus not in SIM_BUSES or (bus == "serial" and bool(channel))
 
 
 def sensor_poses(urdf: Path | str = URDF_PATH, links: Sequence[str] = SENSOR_LINKS) -> np.ndarray:

@@ -209,16 +209,23 @@ def _check_bus_name(bus: str) -> None:
         raise StackError(f"--bus: unknown bus {bus!r} ({BUS_CHOICES})")
 
 
+def reaches_hardware(bus: str, channel: str | None) -> bool:
+    """True if `bus`/`channel` reaches real wheel controllers (not a simulated bus).
+    Raises StackError for an unknown or refused bus name."""
+    _check_bus_name(bus)
+    return bus not in SIM_BUSES or (bus == "serial" and bool(channel))
+
+
 def _check_sim_bus(bus: str, channel: str | None) -> None:
     """Refuse buses that reach real controllers: they cannot turn simulated wheels."""
-    _check_bus_name(bus)
+    if not reaches_hardware(bus, channel):
+        return
     if bus not in SIM_BUSES:
         raise StackError(f"--bus: {bus} reaches real wheel controllers, which cannot turn "
                          "simulated wheels; the simulator needs --bus virtual or serial "
                          "(a real base: --bus socketcan --channel can0 --lidar FRONT,BACK)")
-    if bus == "serial" and channel:
-        raise StackError(f"--channel: {channel!r} is a real serial port; the simulator "
-                         "needs --bus serial without --channel (a pty pair)")
+    raise StackError(f"--channel: {channel!r} is a real serial port; the simulator "
+                     "needs --bus serial without --channel (a pty pair)")
 
 
 def _fault_spec(fault: str | None) -> FaultSpec | None:

@@ -10,9 +10,9 @@ from dataclasses import replace
 from pathlib import Path
 
 from robot.drive import DriveError
-from robot.hardware import hardware_bus, open_hardware_base
+from robot.hardware import open_hardware_base
 from robot.lidar import SENSOR_LINKS
-from robot.stack import Stack, StackError, open_stack
+from robot.stack import Stack, StackError, open_stack, reaches_hardware
 from robot.urg import UrgError
 from robot.world import World, WorldError, load_world
 from vrmap import mapfile
@@ -102,7 +102,7 @@ def drive_trial(world: World, gmap: GraphMap, start, goal, args, out: Path,
     live = status_line(quiet=False)
     with atomic_path(out / "bus.log") as log:
         try:
-            if hasattr(args, "lidar") and hardware_bus(args.bus, args.channel):
+            if hasattr(args, "lidar") and reaches_hardware(args.bus, args.channel):
                 stack = open_hardware(args, start, log)
             elif getattr(args, "lidar", None):
                 raise CliError("--lidar: only on a real base; the simulator casts its own rays")
