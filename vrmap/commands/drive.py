@@ -28,7 +28,7 @@ from robot.drivetest import (
     turn_radius,
 )
 from robot.kinematics import URDF_PATH, OmniKinematics
-from robot.stack import SIM_BUSES, StackError
+from robot.stack import StackError, reaches_hardware
 from vrmap import mapfile
 from vrmap.commands.common import atomic_path
 from vrmap.commands.driveplot import save_drive_figure
@@ -67,7 +67,10 @@ def write_csv(path: Path, record: DriveRecord) -> None:
 
 def _hardware(args) -> bool:
     """True if the bus reaches real wheel controllers (robot.stack refuses to simulate it)."""
-    return args.bus not in SIM_BUSES or (args.bus == "serial" and bool(args.channel))
+    try:
+        return reaches_hardware(args.bus, args.channel)
+    except StackError as e:
+        raise CliError(str(e)) from None
 
 
 def _check(args, kinematics: OmniKinematics) -> None:
