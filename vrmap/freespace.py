@@ -29,14 +29,15 @@ beams does, and treating it as a wall at the sensor would block a quarter of all
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from vrmap.scan import Scan
 
-DENSE_WINDOW = 48
-"""Bin offsets evaluated densely in `erode`; beyond it only near bins are paired."""
+WINDOW_ROWS = 64
+"""Bin offsets `erode` evaluates per pass: enough to amortise the call overhead, few enough
+that the work arrays stay in cache."""
 
 
 def free_distance(
@@ -55,7 +56,8 @@ def free_distance(
 
 def seen_limit(scan: Scan, center: np.ndarray, rho: float, rmax: float) -> float:
     """min(rmax, max range - rho - the farthest sensor's offset from `center`), m."""
-    offset = float(np.hypot(*(scan.origins - center).T).max()) if len(scan) else 0.0
+    d = scan.origins - center
+    offset = math.sqrt(float(np.einsum("ij,ij->i", d, d).max())) if len(scan) else 0.0
     return max(0.0, min(rmax, scan.max_range - rho - offset))
 
 
@@ -98,29 +100,31 @@ def visible_profile(scan: Scan, center: np.ndarray, m: int, rho: float,
 
     Along each ray from the centre, a sensor covers what lies inside its field of view and
     nearer than its range there; the profile is the first point that neither the robot's
-    own disk (radius rho) nor any sensor covers.
+    own disk (radius rho) nor any sensor covers. All fans are handled at once, as (fans, m)
+    arrays.
     """
     rng = effective_ranges(scan, bridge)
     ex = scan.origins[:, 0] + rng * np.cos(scan.angles) - center[0]
     ey = scan.origins[:, 1] + rng * np.sin(scan.angles) - center[1]
-    phi = np.where(rng > 0, np.arctan2(ey, ex), scan.angles)
-    dist = np.where(rng > 0, np.hypot(ex, ey), 0.0)
-    ray = _unit_rays(m)
-    covered: list[tuple[np.ndarray, np.ndarray]] = []  # (start, stop) per ray and sensor
-    for lo, hi in _fans(scan.sensor):
-        fan = scan.angles[lo:hi]
-        heading = float(fan[(hi - lo) // 2])  # beams sweep the fan in order: the middle one
-        half_fov = float(np.abs(_wrap(fan[[0, -1]] - heading)).max())
-        reach = _sensor_reach(phi[lo:hi], dist[lo:hi], heading, m)
-        t0, t1 = _blind_interval(scan.origins[lo] - center, heading, half_fov, ray)
-        before = t0 > 0  # the ray starts in the field of view and may leave it at t0
-        if before.any():
-            covered.append((np.zeros(m), np.where(before, np.minimum(reach, t0), 0.0)))
-        covered.append((t1, np.where(t1 < reach, reach, 0.0)))
-    edge = np.full(m, float(rho))
-    for _ in range(len(covered)):
-        for start, stop in covered:
-            np.copyto(edge, np.maximum(edge, stop), where=start <= edge)
+    seen = rng > 0
+    phi = np.where(seen, np.arctan2(ey, ex), scan.angles)
+    dist = np.where(seen, np.hypot(ex, ey), 0.0)
+    fans = _fans(scan.sensor)
+    first = np.array([lo for lo, _ in fans])
+    last = np.array([hi - 1 for _, hi in fans])
+    # beams sweep each fan in order: the middle one gives its heading
+    heading = scan.angles[(first + last + 1) // 2]
+    half_fov = np.maximum(np.abs(_wrap(scan.angles[first] - heading)),
+                          np.abs(_wrap(scan.angles[last] - heading)))
+    reach = _sensor_reach(phi, dist, fans, heading, m)
+    t0, t1 = _blind_interval(scan.origins[first] - center, heading, half_fov, _unit_rays(m))
+    # each fan covers [0, t0) before its blind wedge (if the ray starts in view) and
+    # [t1, inf) after it, both only as far as its reach; the profile is where the union
+    # of these intervals and the robot's disk [0, rho] first stops
+    edge = np.maximum(np.where(t0 > 0, np.minimum(reach, t0), 0.0).max(axis=0), rho)
+    after = np.where(t1 < reach, reach, 0.0)
+    for _ in range(len(fans)):  # each pass joins at least one more, while any are left
+        edge = np.maximum(edge, np.where(t1 <= edge, after, 0.0).max(axis=0))
     return edge
 
 
@@ -130,51 +134,58 @@ def _unit_rays(m: int) -> np.ndarray:
     return np.column_stack((np.cos(theta), np.sin(theta)))
 
 
-def _sensor_reach(phi: np.ndarray, dist: np.ndarray, heading: float, m: int) -> np.ndarray:
-    """(m,) per bin about the centre, the smallest radius of one sensor's beam end points.
+def _sensor_reach(phi: np.ndarray, dist: np.ndarray, fans: list[tuple[int, int]],
+                  heading: np.ndarray, m: int) -> np.ndarray:
+    """(fans, m) per fan and bin about the centre, the smallest radius of its beam end points.
 
-    Between two beams the free region reaches only as far as the nearer of them, so a
-    silhouette corner between beams is never claimed free; 0 outside the sensor's fan.
+    `phi`, `dist`: (n,) polar end points about the centre. Between two beams the free region
+    reaches only as far as the nearer of them, so a silhouette corner between beams is never
+    claimed free; 0 outside the fan. Each fan's beams are sorted by angle relative to its
+    heading, fans kept apart by an offset of 4*pi, so one sort and one search serve all.
     """
     dtheta = 2 * np.pi / m
-    rel = _wrap(phi - heading)
-    order = np.argsort(rel)
-    rel, d = rel[order], dist[order]
-    i = np.searchsorted(rel, _wrap((np.arange(m + 1) - 0.5) * dtheta - heading))
-    inside = (i > 0) & (i < len(rel))
-    i = np.minimum(np.maximum(i, 1), len(rel) - 1)
+    fan = np.repeat(np.arange(len(fans)), [hi - lo for lo, hi in fans])
+    key = _wrap(phi - heading[fan]) + 4 * np.pi * fan
+    order = np.argsort(key)
+    key, d = key[order], dist[order]
+    edges = _wrap((np.arange(m + 1) - 0.5) * dtheta - heading[:, None])
+    i = np.searchsorted(key, edges + 4 * np.pi * np.arange(len(fans))[:, None])
+    lo = np.array([lo for lo, _ in fans])[:, None]
+    hi = np.array([hi for _, hi in fans])[:, None]
+    inside = (i > lo) & (i < hi)
+    i = np.clip(i, lo + 1, hi - 1)
     at_edges = np.where(inside, np.minimum(d[i - 1], d[i]), 0.0)
-    reach = np.minimum(at_edges[:-1], at_edges[1:])
-    bins = np.rint(np.mod(phi[order], 2 * np.pi) / dtheta).astype(int) % m
-    np.minimum.at(reach, bins, d)
+    reach = np.minimum(at_edges[:, :-1], at_edges[:, 1:])
+    bins = np.rint(phi[order] * (1 / dtheta)).astype(np.int64) % m
+    np.minimum.at(reach.ravel(), fan[order] * m + bins, d)
     return reach
 
 
-def _blind_interval(offset: np.ndarray, heading: float, half_fov: float,
+def _blind_interval(offset: np.ndarray, heading: np.ndarray, half_fov: np.ndarray,
                     ray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Where each ray from the centre (unit directions `ray`, (m, 2)) runs through the blind
-    wedge behind a sensor at `offset` from the centre: (t0, t1), inf where it never does.
+    wedge behind each sensor at `offset` (fans, 2) from the centre: (t0, t1), each
+    (fans, m), inf where it never does.
 
-    The blind wedge (width 2*pi - 2*half_fov < pi) is the intersection of two half-planes.
+    The blind wedge (width 2*pi - 2*half_fov < pi) is the intersection of two half-planes:
+    inside iff cross(u1, w) >= 0 and cross(w, u2) >= 0, where w(t) = -offset + t * ray and
+    u1, u2 point along the field of view's edges.
     """
-    a1, a2 = heading + half_fov, heading - half_fov
-    u1, u2 = np.array([np.cos(a1), np.sin(a1)]), np.array([np.cos(a2), np.sin(a2)])
-    lo, hi = np.zeros(len(ray)), np.full(len(ray), np.inf)
-    # inside iff cross(u1, w) >= 0 and cross(w, u2) >= 0, where w(t) = -offset + t * ray
     w0 = -np.asarray(offset, float)
-    for alpha, beta in ((_cross(u1, w0), _cross(u1, ray)), (-_cross(u2, w0), -_cross(u2, ray))):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            root = -alpha / beta
-        lo = np.where(beta > 0, np.maximum(lo, root), lo)
-        hi = np.where(beta < 0, np.minimum(hi, root), hi)
-        never = (beta == 0) & (alpha < 0)
-        lo, hi = np.where(never, np.inf, lo), np.where(never, np.inf, hi)
+    bounds = []  # per edge: t where the ray crosses it, and whether it enters the wedge there
+    for edge, sign in ((heading + half_fov, 1.0), (heading - half_fov, -1.0)):
+        ux, uy = np.cos(edge)[:, None], np.sin(edge)[:, None]
+        alpha = sign * (ux * w0[:, 1:] - uy * w0[:, :1])  # (fans, 1)
+        beta = sign * (ux * ray[:, 1] - uy * ray[:, 0])  # (fans, m)
+        # a ray parallel to the edge (beta = 0) stays on one side of it: a tiny positive
+        # beta puts its crossing at -huge (always inside, alpha >= 0) or +huge (never)
+        beta = np.where(beta == 0, 1e-300, beta)
+        bounds.append((-alpha / beta, beta > 0))
+    (r1, in1), (r2, in2) = bounds
+    lo = np.maximum(np.maximum(np.where(in1, r1, 0.0), np.where(in2, r2, 0.0)), 0.0)
+    hi = np.minimum(np.where(in1, np.inf, r1), np.where(in2, np.inf, r2))
     empty = lo >= hi
     return np.where(empty, np.inf, lo), np.where(empty, np.inf, hi)
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
 def erode(profile: np.ndarray, rho: float, rmax: float) -> np.ndarray:
@@ -185,58 +196,59 @@ def erode(profile: np.ndarray, rho: float, rmax: float) -> np.ndarray:
     touches it at its near corner (the ray diverges from the wedge's radial edge), so each
     (bin, direction) pair contributes t = r*cos(delta) - sqrt(rho^2 - (r*sin(delta))^2) where
     r*sin(delta) <= rho (else NaN: no contact), delta being the angle to the bin's nearest
-    edge. Offsets up to DENSE_WINDOW bins are evaluated densely on a sliding window; the few
-    near bins that reach farther add sparse pairs. Clipped to [0, rmax].
+    edge. Every offset up to the widest reach, asin(rho / min r), is evaluated densely,
+    WINDOW_ROWS offsets at a time: row k holds the contact of every bin at offset k, which
+    direction j then reads at bin j + k and at bin j - k through two skewed views.
+    Clipped to [0, rmax].
     """
     m = len(profile)
     dtheta = 2 * np.pi / m
     r = np.where(profile < rmax + rho, profile, np.inf).astype(np.float32)
-    sin_d, cos_d = _edge_angle_tables(m)
+    reach = math.asin(min(1.0, rho / float(r.min()))) / dtheta + 0.5
+    wd = min(m // 4, int(reach) + 1)  # no pair farther apart than wd bins touches
+    sin2_d, cos_d = _edge_angle_tables(m)
     rho2 = np.float32(rho * rho)
-    wd = min(DENSE_WINDOW, m // 4)
-    k = np.abs(np.arange(-wd, wd + 1))[:, None]
-    # (2*wd + 1, m) view, no copy: row i holds the bins offset by i - wd from each direction
-    padded = np.concatenate((r[m - wd:], r, r[:wd]))
-    window = sliding_window_view(padded, m)
-    chord, contact = _scratch(2 * wd + 1, m)
+    padded = np.concatenate((r[m - wd:], r, r[:wd]))  # bin j is padded[j + wd]
+    squared = padded * padded
+    width = len(padded)
+    chord_buf, contact_buf = _scratch(m)
+    out = np.full(m, np.inf, np.float32)
     with np.errstate(invalid="ignore"):
-        np.multiply(sliding_window_view(padded * padded, m), (sin_d * sin_d)[k], out=chord)
-        np.subtract(rho2, chord, out=chord)
-        np.sqrt(chord, out=chord)  # sqrt(rho^2 - (r sin)^2), NaN where no contact
-        np.multiply(window, cos_d[k], out=contact)
-        np.subtract(contact, chord, out=contact)
-        out = np.fmin.reduce(contact, axis=0)
-        # bins that a disk can touch beyond the dense window: asin(rho / r) > wd*dtheta
-        reach = np.arcsin(np.minimum(1.0, rho / r))
-        far = np.minimum((reach / dtheta + 0.5).astype(np.int32), m // 4) - wd
-        near = np.flatnonzero(far > 0).astype(np.int32)
-        if near.size:
-            counts = far[near]
-            src = np.repeat(near, counts)
-            first = np.repeat(np.cumsum(counts) - counts, counts)
-            off = np.arange(counts.sum(), dtype=np.int32) - first + (wd + 1)
-            rs = r[src]
-            perp = rs * sin_d[off]
-            t = rs * cos_d[off] - np.sqrt(rho2 - perp * perp)
-            np.fmin.at(out, np.concatenate(((src + off) % m, (src - off) % m)),
-                       np.concatenate((t, t)))
+        for k0 in range(0, wd + 1, WINDOW_ROWS):
+            n = min(WINDOW_ROWS, wd + 1 - k0)
+            chord = chord_buf[: n * width].reshape(n, width)
+            contact = contact_buf[: n * width].reshape(n, width)
+            np.multiply(squared, sin2_d[k0:k0 + n], out=chord)
+            np.subtract(rho2, chord, out=chord)
+            np.sqrt(chord, out=chord)  # sqrt(rho^2 - (r sin)^2), NaN where no contact
+            np.multiply(padded, cos_d[k0:k0 + n], out=contact)
+            np.subtract(contact, chord, out=contact)
+            # row i is offset k0 + i: direction j reads bin j + k0 + i and bin j - k0 - i
+            for start, step in ((wd + k0, width + 1), (wd - k0, width - 1)):
+                view = np.ndarray((n, m), np.float32, contact, start * 4, (step * 4, 4))
+                np.fmin(out, np.fmin.reduce(view, axis=0), out=out)
     # fmin turns no contact (NaN) into rmax
     return np.maximum(np.fmin(out, np.float32(rmax)), 0.0).astype(float)
 
 
 @functools.cache
-def _scratch(rows: int, m: int) -> tuple[np.ndarray, np.ndarray]:
-    """Two float32 (rows, m) work arrays, allocated once: fresh ones cost more in page
-    faults than the arithmetic done in them. Single-threaded use only."""
-    return np.empty((rows, m), np.float32), np.empty((rows, m), np.float32)
+def _scratch(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Two float32 work buffers for WINDOW_ROWS rows of up to 1.5 m bins, allocated once:
+    fresh ones cost more in page faults than the arithmetic done in them. Single-threaded
+    use only."""
+    size = WINDOW_ROWS * (m + 2 * (m // 4))
+    return np.empty(size, np.float32), np.empty(size, np.float32)
 
 
 @functools.cache
 def _edge_angle_tables(m: int) -> tuple[np.ndarray, np.ndarray]:
-    """sin and cos of the angle from a direction to the nearest edge of the bin |offset| away."""
+    """(m//4 + 1, 1) sin^2 and cos of the angle from a direction to the nearest edge of the
+    bin |offset| away, as columns to scale window rows by."""
     delta = np.maximum(np.arange(m // 4 + 1) - 0.5, 0.0) * (2 * np.pi / m)
-    return np.sin(delta).astype(np.float32), np.cos(delta).astype(np.float32)
+    return ((np.sin(delta) ** 2).astype(np.float32)[:, None],
+            np.cos(delta).astype(np.float32)[:, None])
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+    """Angles wrapped to [-pi, pi], rad (rint is much cheaper than a float remainder)."""
+    return a - (2 * np.pi) * np.rint(np.asarray(a) * (1 / (2 * np.pi)))
