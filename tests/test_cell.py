@@ -57,6 +57,20 @@ def test_iterates_decrease_monotonically_and_stay_above_nearest(d, rth, rmin):
     assert rmin <= cell_radius(d, rmin, 4.0, rth) <= 4.0
 
 
+@settings(max_examples=300)
+@given(free_dist, st.floats(0.0, 0.5), st.floats(0.01, 1.0))
+def test_radius_lies_where_the_paper_iteration_stops(d, rth, rmin):
+    """The direct solve lands in the iteration's last bracket [R_i, R_(i-1)] when test (6)
+    stopped it, and at rmin or below R_i otherwise."""
+    r = list(radius_iterates(d, rmin, 4.0, rth))
+    got = cell_radius(d, rmin, 4.0, rth)
+    if np.mean(np.maximum(r[-1] - d, 0)) <= rth:
+        hi = r[-2] if len(r) > 1 else r[-1]
+        assert max(rmin, min(r[-1], d.max())) - 1e-9 <= got <= max(rmin, hi) + 1e-9
+    else:
+        assert got == rmin or got <= r[-1] + 1e-9
+
+
 @settings(max_examples=200)
 @given(arrays(np.float64, M, elements=st.floats(0.01, 4.0)))
 def test_rth_zero_converges_to_nearest_obstacle(d):

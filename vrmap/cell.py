@@ -17,11 +17,9 @@ def radius_iterates(d: np.ndarray, rmin: float, rmax: float, rth: float) -> Iter
     """The paper's R_0 = rmax, R_1, ... (STEP1-3) until its stopping test (6) or (7) holds.
 
     `d` is the (m,) free distance. Each step is O(log m) with sorted prefix sums.
+    `cell_radius` finds where it ends without iterating.
     """
-    return _iterate(_DepthCurve(d), rmin, rmax, rth)
-
-
-def _iterate(curve: _DepthCurve, rmin: float, rmax: float, rth: float) -> Iterator[float]:
+    curve = _DepthCurve(d)
     r = float(rmax)
     for _ in range(MAX_ITERATIONS):
         yield r
@@ -34,28 +32,33 @@ def _iterate(curve: _DepthCurve, rmin: float, rmax: float, rth: float) -> Iterat
 
 
 def cell_radius(d: np.ndarray, rmin: float, rmax: float, rth: float) -> float:
-    """R(n) = max(rmin, min(rmax, R_hat)) (eq. 2), R_hat by the paper's iteration, made exact.
+    """R(n) = max(rmin, min(rmax, R_hat)) (eq. 2), R_hat the paper's iteration made exact.
 
-    The iteration descends from rmax and stops at the first R_i meeting test (6); the mean
-    depth g(r) = mean_k max(r - D_k, 0) is piecewise linear in r, so the largest r with
-    g(r) <= rth between R_i and R_{i-1} is solved for directly [ours]. When the iteration
-    ends for another reason (test (7), the cap, no change), its limit lies below the last
-    iterate and the same solve covers [0, R_i]: with rth = 0 that limit is min_k D_k, the
-    nearest obstacle. On a half-disk R_hat = 2*rth exactly (eq. 11). R_hat <= max_k D_k.
+    The iteration (`radius_iterates`) descends from rmax and stops at the first R_i meeting
+    test (6), g(R_i) <= rth, where g(r) = mean_k max(r - D_k, 0) is the mean depth. g
+    increases with r, so the bracket [R_i, R_{i-1}] always holds the largest r with
+    g(r) <= rth, and g is piecewise linear: that r is solved for directly [ours], which
+    gives the same radius without iterating. When the iteration ends for another reason
+    (test (7), R_i <= rmin; the cap) the root lies below R_i and rmin or the root is the
+    answer all the same. With rth = 0 it is min_k D_k, the nearest obstacle; on a half
+    disk R_hat = 2*rth exactly (eq. 11). Past max_k D the cell no longer grows (f = D
+    everywhere), so R_hat <= max_k D: the farthest directions stay arc, not obstacle.
     """
-    curve = _DepthCurve(d)
-    iterates = list(_iterate(curve, rmin, rmax, rth))
-    last = iterates[-1]
-    lo, hi = ((last, iterates[max(len(iterates) - 2, 0)]) if curve.depth(last) <= rth
-              else (0.0, last))
-    # past max D the cell no longer grows (f = D everywhere): stop there, so the farthest
-    # directions stay arc rather than all becoming obstacle
-    hi = min(hi, float(curve.ds[-1]))
-    return float(max(rmin, min(rmax, curve.largest_within(rth, min(lo, hi), hi))))
+    ds = np.sort(d)
+    m = len(ds)
+    prefix = np.cumsum(ds)
+    below = np.concatenate(([0.0], prefix[:-1]))  # sum of the j values before ds[j]
+    # g at each sorted value (j values below it), non-decreasing; g(ds[0]) = 0 <= rth
+    g_at = (np.arange(m) * ds - below) / m
+    j = int(np.searchsorted(g_at, rth, side="right"))
+    # on the piece with j values below r, g(r) = (j*r - prefix[j-1]) / m
+    r_hat = (m * rth + prefix[j - 1]) / j
+    return float(max(rmin, min(rmax, float(ds[-1]), r_hat)))
 
 
 class _DepthCurve:
-    """g(r) = mean_k max(r - D_k, 0) and its relatives from D sorted once, with prefix sums."""
+    """g(r) = mean_k max(r - D_k, 0) and mean_k min(D_k, r) from D sorted once, with prefix
+    sums: O(log m) per evaluation."""
 
     def __init__(self, d: np.ndarray) -> None:
         self.ds = np.sort(d)
@@ -71,16 +74,6 @@ class _DepthCurve:
         """mean_k min(D_k, r), m."""
         j = int(np.searchsorted(self.ds, r))
         return (self.prefix[j] + r * (self.m - j)) / self.m
-
-    def largest_within(self, rth: float, lo: float, hi: float) -> float:
-        """max r in [lo, hi] with g(r) <= rth; lo if even lo exceeds it."""
-        ds, m = self.ds, self.m
-        # on the piece where exactly j values lie below r: g(r) = (j*r - prefix[j]) / m
-        r = (m * rth + self.prefix[1:]) / np.arange(1, m + 1)
-        ok = (r >= ds) & (r <= np.append(ds[1:], np.inf))
-        if not ok.any():
-            return lo
-        return float(np.clip(r[ok].max(), lo, hi))
 
 
 class Cell:
@@ -137,12 +130,11 @@ def polygon_extent(f_rows: np.ndarray, rows: np.ndarray, angles: np.ndarray) -> 
     """
     m = f_rows.shape[1]
     dtheta = 2 * np.pi / m
-    a = np.mod(angles, 2 * np.pi)
-    k = np.minimum((a // dtheta).astype(int), m - 1)
-    alpha = a - k * dtheta
+    steps = np.asarray(angles) * (1 / dtheta)
+    below = np.floor(steps)
+    alpha = (steps - below) * dtheta  # angle past vertex k, [0, dtheta)
+    k = below.astype(np.intp) % m
     f0 = f_rows[rows, k]
     f1 = f_rows[rows, (k + 1) % m]
     denom = f1 * np.sin(dtheta - alpha) + f0 * np.sin(alpha)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = np.where(denom > 0, f0 * f1 * np.sin(dtheta) / denom, 0.0)
-    return r
+    return np.divide(f0 * f1 * np.sin(dtheta), denom, out=np.zeros_like(denom), where=denom > 0)

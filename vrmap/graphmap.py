@@ -81,7 +81,7 @@ class GraphMap:
         """Make `nid` visited with `cell` (no rules applied; see `expand`)."""
         if not self.visited[nid]:
             self._unvisited_in[self._find(nid)] -= 1
-            self.visited_index.insert(nid, *self.xy[nid])
+            self.visited_index.insert(nid, float(self.xy[nid, 0]), float(self.xy[nid, 1]))
         self.visited[nid] = True
         self.radius[nid] = cell.radius
         self.f[nid] = cell.f
@@ -181,33 +181,41 @@ class GraphMap:
         m, f, big = cell.m, cell.f, cell.is_arc()
         k = np.arange(m)
         nxt = (k + 1) % m
-        change = big != big[nxt]  # A-2(a): arc <-> obstacle, node on the arc side
-        corner = np.where(big[k[change]], k[change] - 0.5, k[change] + 1.5)
-        jump = np.abs(f - f[nxt]) > self.params.jump  # A-2(b): occlusion, node at the far end
-        far = np.where(f[k[jump]] >= f[nxt[jump]], k[jump] - 0.5, k[jump] + 1.5)
-        angles = np.unique(np.concatenate((corner, far))) * (2 * np.pi / m)
+        kc = k[big != big[nxt]]  # A-2(a): arc <-> obstacle, node on the arc side
+        kj = k[np.abs(f - f[nxt]) > self.params.jump]  # A-2(b): occlusion, at the far end
+        # corner directions in half steps of dtheta: vertex k - 1/2 or k + 3/2
+        half_steps = np.concatenate((np.where(big[kc], 2 * kc - 1, 2 * kc + 3),
+                                     np.where(f[kj] >= f[nxt[kj]], 2 * kj - 1, 2 * kj + 3)))
+        once = np.zeros(2 * m, bool)
+        once[half_steps % (2 * m)] = True
+        angles = np.flatnonzero(once) * (np.pi / m)
+        goal = self._goal_direction(cell)
+        if goal is not None:
+            angles = np.append(goal[0], angles)
         radii = cell.extent(angles)
-        goal_dir = self._goal_crossing(cell)  # A-1
-        if goal_dir is not None:
-            angles, radii = np.append(goal_dir[0], angles), np.append(goal_dir[1], radii)
+        if goal is not None and not self._leaves_toward_goal(cell, goal, radii[0]):
+            angles, radii = angles[1:], radii[1:]
         return cell.center + radii[:, None] * np.column_stack((np.cos(angles), np.sin(angles)))
 
-    def _goal_crossing(self, cell: Cell) -> tuple[float, float] | None:
-        """(angle, radius) where the segment to the goal leaves the cell through an arc or an
-        occlusion edge, or None (goal inside, no goal, or the boundary there is obstacle)."""
+    def _goal_direction(self, cell: Cell) -> tuple[float, float] | None:
+        """(angle, distance) from the cell's centre to the goal, or None without a goal."""
         if self.goal is None:
             return None
         dx, dy = self.goal - cell.center
-        angle = math.atan2(dy, dx)
-        radius = float(cell.extent(np.array([angle]))[0])
-        if math.hypot(dx, dy) <= radius:
-            return None
+        return math.atan2(dy, dx), math.hypot(dx, dy)
+
+    def _leaves_toward_goal(self, cell: Cell, goal: tuple[float, float], radius: float) -> bool:
+        """A-1: True if the segment to the goal (angle, distance) leaves the cell, whose
+        extent that way is `radius`, through an arc or an occlusion edge (so not when the
+        goal is inside, nor through an obstacle boundary)."""
+        angle, distance = goal
+        if distance <= radius:
+            return False
         m = cell.m
         k0 = int(np.mod(angle, 2 * np.pi) // (2 * np.pi / m)) % m
         k1 = (k0 + 1) % m
         big = cell.is_arc()
-        occlusion = abs(cell.f[k0] - cell.f[k1]) > self.params.jump
-        return (angle, radius) if (big[k0] and big[k1]) or occlusion else None
+        return bool((big[k0] and big[k1]) or abs(cell.f[k0] - cell.f[k1]) > self.params.jump)
 
     def _inside_cells(self, points: np.ndarray, cells: np.ndarray) -> np.ndarray:
         """(k,) True where a point lies in the cell of one of the visited nodes `cells`."""
@@ -239,7 +247,7 @@ class GraphMap:
         merge = self.params.merge
         existing = self.xy[near]
         if len(existing):
-            gap = np.linalg.norm(pts[:, None, :] - existing[None, :, :], axis=2).min(axis=1)
+            gap = np.hypot(pts[:, :1] - existing[:, 0], pts[:, 1:] - existing[:, 1]).min(axis=1)
             pts = pts[gap >= merge]
         new: list[int] = []
         for x, y in pts:
@@ -255,9 +263,11 @@ class GraphMap:
         d = self.xy[cand] - c
         dist = np.hypot(d[:, 0], d[:, 1])
         angle = np.arctan2(d[:, 1], d[:, 0])
-        own = polygon_extent(self.f, np.full(cand.size, nid), angle)
-        theirs = np.where(self.visited[cand], polygon_extent(self.f, cand, angle + np.pi), 0.0)
-        for j in cand[own + theirs >= dist * (1 - LINK_TOLERANCE)]:
+        # the segment's two radial extents: from this cell's centre and from the other's
+        ext = polygon_extent(self.f, np.concatenate((np.full(cand.size, nid), cand)),
+                             np.concatenate((angle, angle + np.pi)))
+        theirs = np.where(self.visited[cand], ext[cand.size:], 0.0)
+        for j in cand[ext[:cand.size] + theirs >= dist * (1 - LINK_TOLERANCE)]:
             self.link(nid, int(j))
 
     def _link_into_cells(self, nodes: np.ndarray, cells: np.ndarray) -> None:

@@ -40,8 +40,9 @@ class GridIndex:
 
     def within(self, xy: np.ndarray, x: float, y: float, radius: float) -> np.ndarray:
         """Ids of points within `radius` of (x, y); `xy` holds every point's position by id."""
-        ids = np.fromiter(self.near(x, y, radius), dtype=np.int64)
+        ids = np.array(self.near(x, y, radius), dtype=np.int64)
         if ids.size == 0:
             return ids
-        d = xy[ids] - (x, y)
-        return ids[np.einsum("ij,ij->i", d, d) <= radius * radius]
+        p = xy[ids]
+        dx, dy = p[:, 0] - x, p[:, 1] - y
+        return ids[dx * dx + dy * dy <= radius * radius]
