@@ -197,46 +197,80 @@ def erode(profile: np.ndarray, rho: float, rmax: float) -> np.ndarray:
     (bin, direction) pair contributes t = r*cos(delta) - sqrt(rho^2 - (r*sin(delta))^2) where
     r*sin(delta) <= rho (else NaN: no contact), delta being the angle to the bin's nearest
     edge. Every offset up to the widest reach, asin(rho / min r), is evaluated densely,
-    WINDOW_ROWS offsets at a time: row k holds the contact of every bin at offset k, which
-    direction j then reads at bin j + k and at bin j - k through two skewed views.
-    Clipped to [0, rmax].
+    WINDOW_ROWS offsets at a time, but only over the arc of bins near enough to touch at
+    those offsets. Clipped to [0, rmax].
     """
     m = len(profile)
     dtheta = 2 * np.pi / m
     r = np.where(profile < rmax + rho, profile, np.inf).astype(np.float32)
     reach = math.asin(min(1.0, rho / float(r.min()))) / dtheta + 0.5
     wd = min(m // 4, int(reach) + 1)  # no pair farther apart than wd bins touches
-    sin2_d, cos_d = _edge_angle_tables(m)
+    sin2_d = _edge_angle_tables(m)[0]
     rho2 = np.float32(rho * rho)
-    padded = np.concatenate((r[m - wd:], r, r[:wd]))  # bin j is padded[j + wd]
-    squared = padded * padded
-    width = len(padded)
-    chord_buf, contact_buf = _scratch(m)
-    out = np.full(m, np.inf, np.float32)
+    out = np.full(4 * m, np.inf, np.float32)  # directions -m .. 3m - 1, folded at the end
     with np.errstate(invalid="ignore"):
         for k0 in range(0, wd + 1, WINDOW_ROWS):
-            n = min(WINDOW_ROWS, wd + 1 - k0)
-            chord = chord_buf[: n * width].reshape(n, width)
-            contact = contact_buf[: n * width].reshape(n, width)
-            np.multiply(squared, sin2_d[k0:k0 + n], out=chord)
-            np.subtract(rho2, chord, out=chord)
-            np.sqrt(chord, out=chord)  # sqrt(rho^2 - (r sin)^2), NaN where no contact
-            np.multiply(padded, cos_d[k0:k0 + n], out=contact)
-            np.subtract(contact, chord, out=contact)
-            # row i is offset k0 + i: direction j reads bin j + k0 + i and bin j - k0 - i
-            for start, step in ((wd + k0, width + 1), (wd - k0, width - 1)):
-                view = np.ndarray((n, m), np.float32, contact, start * 4, (step * 4, 4))
-                np.fmin(out, np.fmin.reduce(view, axis=0), out=out)
+            arc = _arc(r * r * sin2_d[k0, 0] <= rho2)  # the bins that touch at offset k0
+            if arc is not None:
+                _contacts(out, r, rho2, arc, k0, min(WINDOW_ROWS, wd + 1 - k0))
+    out = np.fmin(np.fmin(out[:m], out[m:2 * m]), np.fmin(out[2 * m:3 * m], out[3 * m:]))
     # fmin turns no contact (NaN) into rmax
     return np.maximum(np.fmin(out, np.float32(rmax)), 0.0).astype(float)
 
 
+def _contacts(out: np.ndarray, r: np.ndarray, rho2: np.float32, arc: tuple[int, int],
+              k0: int, n: int) -> None:
+    """Lower `out` (direction j at out[j + m]) by the contacts of the bins in `arc`
+    [c0, c1) at offsets k0 .. k0 + n - 1, on both sides.
+
+    Row i of the work array holds the contact at offset k0 + i of every arc bin, padded by
+    n bins of inf (no contact) each side; direction j reads bin j + k (and j - k) through
+    a skewed view.
+    """
+    m = len(r)
+    c0, c1 = arc
+    width = c1 - c0
+    margin = np.full(n, np.inf, np.float32)
+    src = np.concatenate((margin, r[np.arange(c0, c1) % m] if c1 > m else r[c0:c1], margin))
+    span = len(src)
+    sin2_d, cos_d = _edge_angle_tables(m)
+    chord_buf, contact_buf = _scratch(m)
+    chord = chord_buf[: n * span].reshape(n, span)
+    contact = contact_buf[: n * span].reshape(n, span)
+    np.multiply(src * src, sin2_d[k0:k0 + n], out=chord)
+    np.subtract(rho2, chord, out=chord)
+    np.sqrt(chord, out=chord)  # sqrt(rho^2 - (r sin)^2), NaN where no contact
+    np.multiply(src, cos_d[k0:k0 + n], out=contact)
+    np.subtract(contact, chord, out=contact)
+    # direction t = c0 - k0 - n + q reads bin t + k0 + i at column q + i; direction
+    # t = c0 + k0 + q reads bin t - k0 - i at column q + n - i
+    for first, start, step in ((c0 - k0 - n, 0, span + 1), (c0 + k0, n, span - 1)):
+        view = np.ndarray((n, width + n), np.float32, contact_buf, start * 4, (step * 4, 4))
+        seg = out[first + m:first + m + width + n]
+        np.fmin(seg, np.fmin.reduce(view, axis=0), out=seg)
+
+
+def _arc(mask: np.ndarray) -> tuple[int, int] | None:
+    """The shortest circular run of bins [c0, c1) (0 <= c0 < m, c1 <= c0 + m) holding every
+    True bin of `mask`, or None if there is none."""
+    m = len(mask)
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return None
+    if idx.size == m:
+        return 0, m
+    gaps = np.diff(idx, append=idx[0] + m)  # from each True bin to the next one
+    p = int(np.argmax(gaps))
+    c0, c1 = int(idx[(p + 1) % idx.size]), int(idx[p]) + 1
+    return c0, c1 + m if c1 <= c0 else c1
+
+
 @functools.cache
 def _scratch(m: int) -> tuple[np.ndarray, np.ndarray]:
-    """Two float32 work buffers for WINDOW_ROWS rows of up to 1.5 m bins, allocated once:
-    fresh ones cost more in page faults than the arithmetic done in them. Single-threaded
-    use only."""
-    size = WINDOW_ROWS * (m + 2 * (m // 4))
+    """Two float32 work buffers for WINDOW_ROWS rows of up to m + 2*WINDOW_ROWS bins,
+    allocated once: fresh ones cost more in page faults than the arithmetic done in them.
+    Single-threaded use only."""
+    size = WINDOW_ROWS * (m + 2 * WINDOW_ROWS)
     return np.empty(size, np.float32), np.empty(size, np.float32)
 
 
