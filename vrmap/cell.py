@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 
 import numpy as np
@@ -127,6 +128,7 @@ def polygon_extent(f_rows: np.ndarray, rows: np.ndarray, angles: np.ndarray) -> 
     """Radial extent of star polygons f_rows[rows[i]] along angles[i] (chord between vertices).
 
     f_rows: (c, m) vertex radii of c star polygons; rows: (k,) which polygon; angles: (k,) rad.
+    Where the chord degenerates (both its ends at the centre) the extent is 0.
     """
     m = f_rows.shape[1]
     dtheta = 2 * np.pi / m
@@ -134,7 +136,12 @@ def polygon_extent(f_rows: np.ndarray, rows: np.ndarray, angles: np.ndarray) -> 
     below = np.floor(steps)
     alpha = (steps - below) * dtheta  # angle past vertex k, [0, dtheta)
     k = below.astype(np.intp) % m
-    f0 = f_rows[rows, k]
-    f1 = f_rows[rows, (k + 1) % m]
-    denom = f1 * np.sin(dtheta - alpha) + f0 * np.sin(alpha)
-    return np.divide(f0 * f1 * np.sin(dtheta), denom, out=np.zeros_like(denom), where=denom > 0)
+    at = np.asarray(rows) * m + k  # vertex k of each row in the flattened rows
+    flat = f_rows.reshape(-1)
+    f0 = flat.take(at)
+    f1 = flat.take(np.where(k == m - 1, at - (m - 1), at + 1))
+    denom = np.maximum(f1 * np.sin(dtheta - alpha) + f0 * np.sin(alpha), _TINY)
+    return f0 * f1 * math.sin(dtheta) / denom
+
+
+_TINY = np.finfo(float).tiny

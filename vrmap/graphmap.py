@@ -23,6 +23,7 @@ INSET_SHARE = 0.2
 said half]: with half, a node proposed by a cell smaller than 2*inset lands so deep in it
 that its own cell lies inside its parent's, A-3 leaves it nothing to propose, and with a
 tiny rmin the robot stalls along walls."""
+_TINY = np.finfo(float).tiny
 LINK_TOLERANCE = 1e-9
 """Relative slack in rule B's coverage test, for rounding only."""
 
@@ -69,7 +70,8 @@ class GraphMap:
         """Add the real link a-b with its Euclidean length as cost."""
         if a == b or b in self.adj[a]:
             return
-        cost = float(np.hypot(*(self.xy[a] - self.xy[b])))
+        (ax, ay), (bx, by) = self.xy[a].tolist(), self.xy[b].tolist()
+        cost = math.hypot(ax - bx, ay - by)
         self.adj[a][b] = cost
         self.adj[b][a] = cost
         ra, rb = self._find(a), self._find(b)
@@ -241,8 +243,8 @@ class GraphMap:
             return np.zeros(0, int)
         v = boundary - center
         r = np.hypot(v[:, 0], v[:, 1])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            scale = np.where(r > 0, (r - np.minimum(self.params.inset, r * INSET_SHARE)) / r, 0.0)
+        # r - min(inset, share * r), as a fraction of r (a point at the centre stays there)
+        scale = 1.0 - np.minimum(self.params.inset / np.maximum(r, _TINY), INSET_SHARE)
         pts = center + v * scale[:, None]
         merge = self.params.merge
         existing = self.xy[near]
