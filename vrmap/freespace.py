@@ -129,9 +129,10 @@ def visible_profile(scan: Scan, center: np.ndarray, m: int, rho: float,
 
 
 @functools.cache
-def _unit_rays(m: int) -> np.ndarray:
+def _unit_rays(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of theta_k, each (m,)."""
     theta = np.arange(m) * (2 * np.pi / m)
-    return np.column_stack((np.cos(theta), np.sin(theta)))
+    return np.cos(theta), np.sin(theta)
 
 
 def _sensor_reach(phi: np.ndarray, dist: np.ndarray, fans: list[tuple[int, int]],
@@ -162,8 +163,8 @@ def _sensor_reach(phi: np.ndarray, dist: np.ndarray, fans: list[tuple[int, int]]
 
 
 def _blind_interval(offset: np.ndarray, heading: np.ndarray, half_fov: np.ndarray,
-                    ray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Where each ray from the centre (unit directions `ray`, (m, 2)) runs through the blind
+                    ray: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Where each ray from the centre (unit directions `ray`: cos, sin) runs through the blind
     wedge behind each sensor at `offset` (fans, 2) from the centre: (t0, t1), each
     (fans, m), inf where it never does.
 
@@ -176,7 +177,7 @@ def _blind_interval(offset: np.ndarray, heading: np.ndarray, half_fov: np.ndarra
     for edge, sign in ((heading + half_fov, 1.0), (heading - half_fov, -1.0)):
         ux, uy = np.cos(edge)[:, None], np.sin(edge)[:, None]
         alpha = sign * (ux * w0[:, 1:] - uy * w0[:, :1])  # (fans, 1)
-        beta = sign * (ux * ray[:, 1] - uy * ray[:, 0])  # (fans, m)
+        beta = sign * (ux * ray[1] - uy * ray[0])  # (fans, m)
         # a ray parallel to the edge (beta = 0) stays on one side of it: a tiny positive
         # beta puts its crossing at -huge (always inside, alpha >= 0) or +huge (never)
         beta = np.where(beta == 0, 1e-300, beta)
