@@ -169,8 +169,6 @@ class GraphMap:
         new = self._add_merged(cell.center, boundary, np.append(near, nid))
         self._link_visited(nid, np.concatenate((near, new)))
         self._link_into_cells(new, visited_near)
-        if self.goal is not None:
-            self._link_goal_if_inside(nid)
         return new.tolist()
 
     def _proposals(self, cell: Cell) -> np.ndarray:
@@ -258,19 +256,22 @@ class GraphMap:
         return np.array(new, int)
 
     def _link_visited(self, nid: int, cand: np.ndarray) -> None:
-        """Rule B for the newly visited `nid` against the nodes `cand` (all within reach)."""
-        c = self.xy[nid]
-        if cand.size == 0:
-            return
-        d = self.xy[cand] - c
+        """Rule B for the newly visited `nid` against the nodes `cand` (all within reach),
+        and its goal link if its cell holds the goal."""
+        n = cand.size
+        ends = self.xy[cand] if self.goal is None else np.vstack((self.xy[cand], self.goal))
+        d = ends - self.xy[nid]
         dist = np.hypot(d[:, 0], d[:, 1])
         angle = np.arctan2(d[:, 1], d[:, 0])
-        # the segment's two radial extents: from this cell's centre and from the other's
-        ext = polygon_extent(self.f, np.concatenate((np.full(cand.size, nid), cand)),
-                             np.concatenate((angle, angle + np.pi)))
-        theirs = np.where(self.visited[cand], ext[cand.size:], 0.0)
-        for j in cand[ext[:cand.size] + theirs >= dist * (1 - LINK_TOLERANCE)]:
+        # each segment's two radial extents: from this cell's centre and from the other's
+        ext = polygon_extent(self.f, np.concatenate((np.full(len(ends), nid), cand)),
+                             np.concatenate((angle, angle[:n] + np.pi)))
+        own = ext[:len(ends)]
+        theirs = np.where(self.visited[cand], ext[len(ends):], 0.0)
+        for j in cand[own[:n] + theirs >= dist[:n] * (1 - LINK_TOLERANCE)]:
             self.link(nid, int(j))
+        if self.goal is not None and dist[n] <= own[n]:
+            self.goal_links[nid] = float(dist[n])
 
     def _link_into_cells(self, nodes: np.ndarray, cells: np.ndarray) -> None:
         """Rule B for unvisited `nodes`: link each to every visited node in `cells` whose
