@@ -89,9 +89,8 @@ def _fans(sensor: np.ndarray) -> list[tuple[int, int]]:
     A sensor whose beams came in several runs gives several fans; each is a valid (smaller)
     field of view on its own, so nothing depends on how a scan orders its sensors.
     """
-    cuts = np.flatnonzero(np.diff(sensor)) + 1
-    bounds = np.concatenate(([0], cuts, [len(sensor)]))
-    return list(zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True))
+    bounds = [0, *(np.flatnonzero(sensor[1:] != sensor[:-1]) + 1).tolist(), len(sensor)]
+    return list(zip(bounds[:-1], bounds[1:], strict=True))
 
 
 def visible_profile(scan: Scan, center: np.ndarray, m: int, rho: float,
@@ -110,14 +109,15 @@ def visible_profile(scan: Scan, center: np.ndarray, m: int, rho: float,
     phi = np.where(seen, np.arctan2(ey, ex), scan.angles)
     dist = np.where(seen, np.hypot(ex, ey), 0.0)
     fans = _fans(scan.sensor)
-    first = np.array([lo for lo, _ in fans])
-    last = np.array([hi - 1 for _, hi in fans])
+    ends = scan.angles[[i for lo, hi in fans for i in (lo, (lo + hi) // 2, hi - 1)]].tolist()
     # beams sweep each fan in order: the middle one gives its heading
-    heading = scan.angles[(first + last + 1) // 2]
-    half_fov = np.maximum(np.abs(_wrap(scan.angles[first] - heading)),
-                          np.abs(_wrap(scan.angles[last] - heading)))
+    heading = ends[1::3]
+    half_fov = [max(abs(math.remainder(a - h, 2 * math.pi)) for a in (first, last))
+                for first, h, last in zip(ends[::3], heading, ends[2::3], strict=True)]
+    heading, half_fov = np.array(heading), np.array(half_fov)
     reach = _sensor_reach(phi, dist, fans, heading, m)
-    t0, t1 = _blind_interval(scan.origins[first] - center, heading, half_fov, _unit_rays(m))
+    t0, t1 = _blind_interval(scan.origins[[lo for lo, _ in fans]] - center, heading,
+                             half_fov, _unit_rays(m))
     # each fan covers [0, t0) before its blind wedge (if the ray starts in view) and
     # [t1, inf) after it, both only as far as its reach; the profile is where the union
     # of these intervals and the robot's disk [0, rho] first stops
@@ -145,12 +145,13 @@ def _sensor_reach(phi: np.ndarray, dist: np.ndarray, fans: list[tuple[int, int]]
     heading, fans kept apart by an offset of 4*pi, so one sort and one search serve all.
     """
     dtheta = 2 * np.pi / m
-    fan = np.repeat(np.arange(len(fans)), [hi - lo for lo, hi in fans])
+    count = len(fans)
+    fan = np.repeat(np.arange(count), [hi - lo for lo, hi in fans])
     key = _wrap(phi - heading[fan]) + 4 * np.pi * fan
     order = np.argsort(key)
     key, d = key[order], dist[order]
-    edges = _wrap((np.arange(m + 1) - 0.5) * dtheta - heading[:, None])
-    i = np.searchsorted(key, edges + 4 * np.pi * np.arange(len(fans))[:, None])
+    edges = _wrap(_bin_edges(m) - heading[:, None]) + 4 * np.pi * np.arange(count)[:, None]
+    i = np.searchsorted(key, edges)
     lo = np.array([lo for lo, _ in fans])[:, None]
     hi = np.array([hi for _, hi in fans])[:, None]
     inside = (i > lo) & (i < hi)
@@ -160,6 +161,12 @@ def _sensor_reach(phi: np.ndarray, dist: np.ndarray, fans: list[tuple[int, int]]
     bins = np.rint(phi[order] * (1 / dtheta)).astype(np.int64) % m
     np.minimum.at(reach.ravel(), fan[order] * m + bins, d)
     return reach
+
+
+@functools.cache
+def _bin_edges(m: int) -> np.ndarray:
+    """(m + 1,) theta_k - dtheta/2 for k = 0..m, rad."""
+    return (np.arange(m + 1) - 0.5) * (2 * np.pi / m)
 
 
 def _blind_interval(offset: np.ndarray, heading: np.ndarray, half_fov: np.ndarray,
