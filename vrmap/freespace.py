@@ -56,8 +56,8 @@ def free_distance(
 
 def seen_limit(scan: Scan, center: np.ndarray, rho: float, rmax: float) -> float:
     """min(rmax, max range - rho - the farthest sensor's offset from `center`), m."""
-    d = scan.origins - center
-    offset = math.sqrt(float((d * d).sum(axis=1).max())) if len(scan) else 0.0
+    dx, dy = scan.origins[:, 0] - center[0], scan.origins[:, 1] - center[1]
+    offset = math.sqrt(float((dx * dx + dy * dy).max())) if len(scan) else 0.0
     return max(0.0, min(rmax, scan.max_range - rho - offset))
 
 
