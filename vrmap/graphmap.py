@@ -6,6 +6,7 @@ GOAL (-1); it is not part of the saved map. Positions are in the map frame, metr
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterator
 
@@ -26,6 +27,13 @@ tiny rmin the robot stalls along walls."""
 _TINY = np.finfo(float).tiny
 LINK_TOLERANCE = 1e-9
 """Relative slack in rule B's coverage test, for rounding only."""
+
+
+@functools.cache
+def _vertex_pairs(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Vertex indices 0..m-1 and the index of the next vertex around the cell."""
+    k = np.arange(m)
+    return k, (k + 1) % m
 
 
 class GraphMap:
@@ -179,15 +187,15 @@ class GraphMap:
         (D = 0 next door), leaving a node on the vertex on a spike of zero width.
         """
         m, f, big = cell.m, cell.f, cell.is_arc()
-        k = np.arange(m)
-        nxt = (k + 1) % m
+        k, nxt = _vertex_pairs(m)
         kc = k[big != big[nxt]]  # A-2(a): arc <-> obstacle, node on the arc side
         kj = k[np.abs(f - f[nxt]) > self.params.jump]  # A-2(b): occlusion, at the far end
-        # corner directions in half steps of dtheta: vertex k - 1/2 or k + 3/2
-        half_steps = np.concatenate((np.where(big[kc], 2 * kc - 1, 2 * kc + 3),
-                                     np.where(f[kj] >= f[nxt[kj]], 2 * kj - 1, 2 * kj + 3)))
+        # corner directions in half steps of dtheta: vertex k - 1/2 (toward the arc or far
+        # side before it) or k + 3/2 (after it)
+        corners = np.concatenate((kc, kj))
+        before = np.concatenate((big[kc], f[kj] >= f[nxt[kj]]))
         once = np.zeros(2 * m, bool)
-        once[half_steps % (2 * m)] = True
+        once[(2 * corners + np.where(before, -1, 3)) % (2 * m)] = True
         angles = np.flatnonzero(once) * (np.pi / m)
         goal = self._goal_direction(cell)
         if goal is not None:
