@@ -173,10 +173,21 @@ class GraphMap:
         near = near[near != nid]
         visited_near = near[self.visited[near]]
         boundary = self._proposals(cell)
-        boundary = boundary[~self._inside_cells(boundary, visited_near)]  # A-3
-        new = self._add_merged(cell.center, boundary, np.append(near, nid))
+        spots = self._inset(cell.center, boundary)  # where each proposal would be placed
+        # one batch of cell extents serves A-3 (boundary points) and rule B (the spots)
+        k = len(boundary)
+        pi, ci, dist, ext = self._pairs_in_cells(np.concatenate((boundary, spots)), visited_near)
+        at_boundary = pi < k
+        covered = np.zeros(k, bool)
+        covered[pi[at_boundary & (dist <= ext)]] = True  # A-3
+        chosen = self._merged(spots, ~covered, np.append(near, nid))
+        new = np.array([self.add_node(*spots[i].tolist()) for i in chosen], int)
         self._link_visited(nid, np.concatenate((near, new)))
-        self._link_into_cells(new, visited_near)
+        node_at = np.full(k, -1)
+        node_at[chosen] = new
+        u = node_at[pi[~at_boundary] - k]
+        held = (u >= 0) & (ext[~at_boundary] >= dist[~at_boundary] * (1 - LINK_TOLERANCE))
+        self._link_pairs(u[held], ci[~at_boundary][held])
         return new.tolist()
 
     def _proposals(self, cell: Cell) -> np.ndarray:
@@ -225,43 +236,45 @@ class GraphMap:
         big = cell.is_arc()
         return bool((big[k0] and big[k1]) or abs(cell.f[k0] - cell.f[k1]) > self.params.jump)
 
-    def _inside_cells(self, points: np.ndarray, cells: np.ndarray) -> np.ndarray:
-        """(k,) True where a point lies in the cell of one of the visited nodes `cells`."""
-        inside = np.zeros(len(points), bool)
+    def _pairs_in_cells(self, points: np.ndarray, cells: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Every (point, cell) pair of the (k, 2) `points` and the visited nodes `cells` where
+        the point lies within the cell's radius: the point's index, the cell's node, their
+        distance and the cell's radial extent toward the point (m)."""
         if len(points) == 0 or cells.size == 0:
-            return inside
+            return np.zeros(0, int), np.zeros(0, int), np.zeros(0), np.zeros(0)
         pi, ci = np.divmod(np.arange(len(points) * cells.size), cells.size)
         ci = cells[ci]
         d = points[pi] - self.xy[ci]
         dist = np.hypot(d[:, 0], d[:, 1])
         close = dist <= self.radius[ci]
         pi, ci, d, dist = pi[close], ci[close], d[close], dist[close]
-        ext = polygon_extent(self.f, ci, np.arctan2(d[:, 1], d[:, 0]))
-        np.logical_or.at(inside, pi, dist <= ext)
-        return inside
+        return pi, ci, dist, polygon_extent(self.f, ci, np.arctan2(d[:, 1], d[:, 0]))
 
-    def _add_merged(self, center: np.ndarray, boundary: np.ndarray,
-                    near: np.ndarray) -> np.ndarray:
-        """Inset each boundary point toward `center`, drop those within `merge` of a node in
-        `near` (all nodes close enough to matter) or of an earlier proposal, add the rest as
-        unvisited nodes; their ids."""
-        if len(boundary) == 0:
-            return np.zeros(0, int)
+    def _inset(self, center: np.ndarray, boundary: np.ndarray) -> np.ndarray:
+        """Each boundary point pulled toward `center` by inset, at most INSET_SHARE of its
+        distance (a point at the centre stays there)."""
         v = boundary - center
         r = np.hypot(v[:, 0], v[:, 1])
-        # r - min(inset, share * r), as a fraction of r (a point at the centre stays there)
         scale = 1.0 - np.minimum(self.params.inset / np.maximum(r, _TINY), INSET_SHARE)
-        pts = center + v * scale[:, None]
+        return center + v * scale[:, None]
+
+    def _merged(self, spots: np.ndarray, ok: np.ndarray, near: np.ndarray) -> list[int]:
+        """Indices of the `spots` (where `ok`) that become nodes: none within `merge` of a
+        node in `near` (all nodes close enough to matter) or of an earlier chosen spot."""
         merge = self.params.merge
-        existing = self.xy[near]
-        if len(existing):
+        cand = np.flatnonzero(ok)
+        if len(near) and cand.size:
+            existing = self.xy[near]
+            pts = spots[cand]
             gap = np.hypot(pts[:, :1] - existing[:, 0], pts[:, 1:] - existing[:, 1]).min(axis=1)
-            pts = pts[gap >= merge]
-        new: list[int] = []
-        for x, y in pts:
-            if all(math.hypot(x - self.xy[j, 0], y - self.xy[j, 1]) >= merge for j in new):
-                new.append(self.add_node(float(x), float(y)))
-        return np.array(new, int)
+            cand = cand[gap >= merge]
+        chosen: list[int] = []
+        for i in cand.tolist():
+            x, y = spots[i]
+            if all(math.hypot(x - spots[j, 0], y - spots[j, 1]) >= merge for j in chosen):
+                chosen.append(i)
+        return chosen
 
     def _link_visited(self, nid: int, cand: np.ndarray) -> None:
         """Rule B for the newly visited `nid` against the nodes `cand` (all within reach),
@@ -284,18 +297,13 @@ class GraphMap:
     def _link_into_cells(self, nodes: np.ndarray, cells: np.ndarray) -> None:
         """Rule B for unvisited `nodes`: link each to every visited node in `cells` whose
         cell holds the whole segment."""
-        if nodes.size == 0 or cells.size == 0:
-            return
-        ui, vi = np.divmod(np.arange(nodes.size * cells.size), cells.size)
-        u, v = nodes[ui], cells[vi]
-        d = self.xy[u] - self.xy[v]
-        dist = np.hypot(d[:, 0], d[:, 1])
-        close = dist <= self.radius[v]
-        u, v, d, dist = u[close], v[close], d[close], dist[close]
-        ext = polygon_extent(self.f, v, np.arctan2(d[:, 1], d[:, 0]))
+        pi, ci, dist, ext = self._pairs_in_cells(self.xy[nodes], cells)
         held = ext >= dist * (1 - LINK_TOLERANCE)
-        for a, b in zip(u[held].tolist(), v[held].tolist(), strict=True):
-            self.link(a, b)
+        self._link_pairs(nodes[pi[held]], ci[held])
+
+    def _link_pairs(self, a: np.ndarray, b: np.ndarray) -> None:
+        for u, v in zip(a.tolist(), b.tolist(), strict=True):
+            self.link(u, v)
 
     def _link_goal_if_inside(self, v: int) -> None:
         d = self.goal - self.xy[v]
