@@ -7,7 +7,9 @@ degrees) and are not timed; m = 1000 directions. Worlds: the built-in lab, and c
 20 x 20 m and 100 x 100 m rooms with the same obstacle density. Prints median and p99 per
 world and the ratio of the 100 m median to the 20 m median (goals: median <= 1 ms,
 p99 <= 3 ms, ratio <= 1.5). Each world runs --repeat times (the same run each time) and the
-figures pool all of them, because single timings on a shared machine are noisy.
+figures pool all of them, because single timings on a shared machine are noisy. One lab run
+before any is measured warms the process up (the first run of a fresh process is about 6 %
+slower: heap growth, first calls), so the figures are those of a robot that has been running.
 """
 
 from __future__ import annotations
@@ -61,6 +63,7 @@ def main() -> None:
     args = ap.parse_args()
     worlds = {"lab 6 x 2.4 m": (lab(), 500), "cluttered 20 x 20 m": (cluttered(20, args.seed), 600),
               "cluttered 100 x 100 m": (cluttered(100, args.seed), 1500)}
+    decision_times(worlds["lab 6 x 2.4 m"][0], 500, args.seed)  # warm-up, not measured
     medians = {}
     print(f"{'world':24s} {'visits':>6s} {'median ms':>9s} {'p99 ms':>7s} {'max ms':>7s}  run")
     for name, (world, budget) in worlds.items():

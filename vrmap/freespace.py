@@ -177,21 +177,22 @@ def _blind_interval(offset: np.ndarray, heading: np.ndarray, half_fov: np.ndarra
 
     The blind wedge (width 2*pi - 2*half_fov < pi) is the intersection of two half-planes:
     inside iff cross(u1, w) >= 0 and cross(w, u2) >= 0, where w(t) = -offset + t * ray and
-    u1, u2 point along the field of view's edges.
+    u1, u2 point along the field of view's edges. Along the ray each side is
+    alpha + t * beta, entered at t = -alpha / beta where beta > 0 and left there where
+    beta < 0; both edges are handled at once, as a leading axis of 2.
     """
+    edge = np.stack((heading + half_fov, heading - half_fov))[:, :, None]  # (2, fans, 1)
+    sign = np.array([1.0, -1.0])[:, None, None]
+    ux, uy = sign * np.cos(edge), sign * np.sin(edge)
     w0 = -np.asarray(offset, float)
-    bounds = []  # per edge: t where the ray crosses it, and whether it enters the wedge there
-    for edge, sign in ((heading + half_fov, 1.0), (heading - half_fov, -1.0)):
-        ux, uy = np.cos(edge)[:, None], np.sin(edge)[:, None]
-        alpha = sign * (ux * w0[:, 1:] - uy * w0[:, :1])  # (fans, 1)
-        beta = sign * (ux * ray[1] - uy * ray[0])  # (fans, m)
-        # a ray parallel to the edge (beta = 0) stays on one side of it: a tiny positive
-        # beta puts its crossing at -huge (always inside, alpha >= 0) or +huge (never)
-        beta = np.where(beta == 0, 1e-300, beta)
-        bounds.append((-alpha / beta, beta > 0))
-    (r1, in1), (r2, in2) = bounds
-    lo = np.maximum(np.maximum(np.where(in1, r1, 0.0), np.where(in2, r2, 0.0)), 0.0)
-    hi = np.minimum(np.where(in1, np.inf, r1), np.where(in2, np.inf, r2))
+    alpha = ux * w0[:, 1:] - uy * w0[:, :1]  # (2, fans, 1)
+    beta = ux * ray[1] - uy * ray[0]  # (2, fans, m)
+    # a ray parallel to an edge (beta = 0) stays on one side of it: a tiny positive beta
+    # puts its crossing at -huge (always inside, alpha >= 0) or +huge (never)
+    beta[beta == 0] = 1e-300
+    root, enters = -alpha / beta, beta > 0
+    lo = np.maximum(np.where(enters, root, 0.0).max(axis=0), 0.0)
+    hi = np.where(enters, np.inf, root).min(axis=0)
     empty = lo >= hi
     return np.where(empty, np.inf, lo), np.where(empty, np.inf, hi)
 
