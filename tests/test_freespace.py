@@ -6,7 +6,7 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vrmap.freespace import free_distance
+from vrmap.freespace import _arc, erode, free_distance, visible_profile
 from vrmap.params import CLEARANCE
 from vrmap.planar import PlanarBase
 from vrmap.scan import Scan
@@ -101,3 +101,51 @@ def test_swept_disk_stays_clear_of_obstacles(boxes, x, y):
     ends = np.column_stack((x + d * np.cos(th), y + d * np.sin(th)))
     swept = shapely.linestrings(np.stack((np.tile([x, y], (M, 1)), ends), axis=1))
     assert shapely.distance(world, swept).min() >= RHO - CLEARANCE
+
+
+def brute_force_erode(profile, rho, rmax):
+    """Every (bin, direction) pair, no windows: the definition `erode` implements."""
+    m = len(profile)
+    r = np.where(profile < rmax + rho, profile, np.inf)
+    off = np.abs((np.arange(m)[:, None] - np.arange(m)[None, :] + m // 2) % m - m // 2)
+    delta = np.maximum(off - 0.5, 0.0) * (2 * np.pi / m)
+    with np.errstate(invalid="ignore"):
+        perp = r[None, :] * np.sin(delta)  # inf * 0 (an unseen bin, offset 0) is NaN: no contact
+        t = r[None, :] * np.cos(delta) - np.sqrt(rho**2 - perp**2)
+        t = np.where((off <= m // 4) & (perp <= rho), t, np.inf)
+    return np.clip(np.fmin(t.min(axis=1), rmax), 0.0, None)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(st.floats(1.0, 7.0), st.floats(1.0, 7.0), st.floats(0.1, 1.5),
+                          st.floats(0.1, 1.5)), min_size=1, max_size=6),
+       st.floats(0.3, 7.7), st.floats(0.3, 7.7))
+def test_erode_equals_the_all_pairs_definition(boxes, x, y):
+    """The windowed, arc-restricted erosion of a scanned profile is the minimum over every
+    (bin, direction) pair, near walls (contacts far off to the side) included."""
+    obstacles = [shapely.box(bx, by, bx + w, by + h) for bx, by, w, h in boxes]
+    if shapely.union_all(obstacles).distance(shapely.Point(x, y)) <= RHO:
+        return
+    base = PlanarBase(obstacles, (0, 0, 8, 8), (x, y))
+    profile = visible_profile(base.scan(), np.array([x, y]), M, RHO)
+    assert np.allclose(erode(profile, RHO, RMAX), brute_force_erode(profile, RHO, RMAX),
+                       atol=2e-5, rtol=0)
+
+
+@settings(max_examples=300)
+@given(st.lists(st.booleans(), min_size=1, max_size=50))
+def test_arc_is_the_shortest_circular_run_holding_every_true_bin(bits):
+    mask = np.array(bits)
+    arc = _arc(mask)
+    if not mask.any():
+        assert arc is None
+        return
+    c0, c1 = arc
+    m = len(mask)
+    assert 0 <= c0 < m and c0 < c1 <= c0 + m
+    inside = np.zeros(m, bool)
+    inside[np.arange(c0, c1) % m] = True
+    assert inside[mask].all()
+    idx = np.flatnonzero(mask)
+    widest_gap = max(np.diff(np.append(idx, idx[0] + m)))
+    assert c1 - c0 == m - widest_gap + 1

@@ -268,10 +268,12 @@ def _arc(mask: np.ndarray) -> tuple[int, int] | None:
         return None
     if idx.size == m:
         return 0, m
-    gaps = np.diff(idx, append=idx[0] + m)  # from each True bin to the next one
-    p = int(np.argmax(gaps))
-    c0, c1 = int(idx[(p + 1) % idx.size]), int(idx[p]) + 1
-    return c0, c1 + m if c1 <= c0 else c1
+    gaps = idx[1:] - idx[:-1]  # from each True bin to the next one
+    p = int(np.argmax(gaps)) if gaps.size else 0
+    wrap = int(idx[0]) + m - int(idx[-1])  # from the last True bin round to the first
+    if gaps.size == 0 or wrap >= gaps[p]:
+        return int(idx[0]), int(idx[-1]) + 1
+    return int(idx[p + 1]), int(idx[p]) + 1 + m
 
 
 @functools.cache
