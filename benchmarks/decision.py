@@ -4,12 +4,14 @@
 
 Scans come from the exact planar ray caster (1334 beams: two 240-degree scanners at 0.36
 degrees) and are not timed; m = 1000 directions. Worlds: the built-in lab, and cluttered
-20 x 20 m and 100 x 100 m rooms with the same obstacle density. Prints median and p99 per
-world and the ratio of the 100 m median to the 20 m median (goals: median <= 1 ms,
-p99 <= 3 ms, ratio <= 1.5). Each world runs --repeat times (the same run each time) and the
-figures pool all of them, because single timings on a shared machine are noisy. One lab run
-before any is measured warms the process up (the first run of a fresh process is about 6 %
-slower: heap growth, first calls), so the figures are those of a robot that has been running.
+20 x 20 m and 100 x 100 m rooms with the same obstacle density. Each world runs --repeat
+times (the same run each time), because single timings on a shared machine are noisy.
+Prints per world the median and p99 pooled over the repeats, the median of the repeats'
+own p99 (which a stall of the virtual machine in one repeat does not move) and the ratio of
+the 100 m median to the 20 m median (goals: median <= 1 ms, p99 <= 3 ms, ratio <= 1.5).
+One lab run before any is measured warms the process up (the first run of a fresh process
+is about 6 % slower: heap growth, first calls), so the figures are those of a robot that
+has been running.
 """
 
 from __future__ import annotations
@@ -65,13 +67,17 @@ def main() -> None:
               "cluttered 100 x 100 m": (cluttered(100, args.seed), 1500)}
     decision_times(worlds["lab 6 x 2.4 m"][0], 500, args.seed)  # warm-up, not measured
     medians = {}
-    print(f"{'world':24s} {'visits':>6s} {'median ms':>9s} {'p99 ms':>7s} {'max ms':>7s}  run")
+    print(f"{'world':24s} {'visits':>6s} {'median ms':>9s} {'p99 ms':>7s} {'p99 mid':>7s} "
+          f"{'max ms':>7s}  run")
     for name, (world, budget) in worlds.items():
         runs = [decision_times(world, budget, args.seed) for _ in range(args.repeat)]
         ms, info = np.concatenate([r[0] for r in runs]), runs[0][1]
         medians[name] = float(np.median(ms))
+        # the VM sometimes stalls a process for 10-60 ms; the median over the repeats of
+        # each repeat's p99 is not moved by a stall in one of them, the pooled p99 can be
+        p99_mid = np.median([np.percentile(r[0], 99) for r in runs])
         print(f"{name:24s} {len(ms):6d} {np.median(ms):9.3f} {np.percentile(ms, 99):7.3f} "
-              f"{ms.max():7.3f}  {info}")
+              f"{p99_mid:7.3f} {ms.max():7.3f}  {info}")
     ratio = medians["cluttered 100 x 100 m"] / medians["cluttered 20 x 20 m"]
     print(f"100 m median / 20 m median = {ratio:.2f}  (goal <= 1.5)")
 
