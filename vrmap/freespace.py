@@ -67,10 +67,12 @@ def effective_ranges(scan: Scan, bridge: int = 2) -> np.ndarray:
     Hits give their range, no-returns max range, invalid beams 0 (blocked) unless they form
     a run of at most `bridge` beams between valid ones, which takes the shorter neighbour.
     """
-    r = np.where(scan.hits, scan.ranges, scan.max_range).astype(float)
-    valid = scan.valid()
+    r = np.where(scan.hits, scan.ranges, scan.max_range).astype(float, copy=False)
+    valid = np.isfinite(r) & (r >= 0)  # Scan.valid(): a no-return beam has max range here
+    if valid.all():
+        return r
     r[~valid] = 0.0
-    if bridge <= 0 or valid.all():
+    if bridge <= 0:
         return r
     for lo, hi in _fans(scan.sensor):
         ok = valid[lo:hi]
@@ -114,8 +116,7 @@ def visible_profile(scan: Scan, center: np.ndarray, m: int, rho: float,
     heading = ends[1::3]
     half_fov = [max(abs(math.remainder(a - h, 2 * math.pi)) for a in (first, last))
                 for first, h, last in zip(ends[::3], heading, ends[2::3], strict=True)]
-    heading, half_fov = np.array(heading), np.array(half_fov)
-    reach = _sensor_reach(phi, dist, fans, heading, m)
+    reach = _sensor_reach(phi, dist, fans, np.array(heading), m)
     t0, t1 = _blind_interval(scan.origins[[lo for lo, _ in fans]] - center, heading,
                              half_fov, _unit_rays(m))
     # each fan covers [0, t0) before its blind wedge (if the ray starts in view) and
@@ -144,23 +145,29 @@ def _sensor_reach(phi: np.ndarray, dist: np.ndarray, fans: list[tuple[int, int]]
     claimed free; 0 outside the fan. Each fan's beams are sorted by angle relative to its
     heading, fans kept apart by an offset of 4*pi, so one sort and one search serve all.
     """
-    dtheta = 2 * np.pi / m
-    count = len(fans)
-    fan = np.repeat(np.arange(count), [hi - lo for lo, hi in fans])
-    key = _wrap(phi - heading[fan]) + 4 * np.pi * fan
+    fan, lane, first, last = _fan_layout(tuple(fans))
+    key = _wrap(phi - heading[fan]) + lane[fan]
     order = np.argsort(key)
     key, d = key[order], dist[order]
-    edges = _wrap(_bin_edges(m) - heading[:, None]) + 4 * np.pi * np.arange(count)[:, None]
-    i = np.searchsorted(key, edges)
-    lo = np.array([lo for lo, _ in fans])[:, None]
-    hi = np.array([hi for _, hi in fans])[:, None]
-    inside = (i > lo) & (i < hi)
-    i = np.clip(i, lo + 1, hi - 1)
+    i = np.searchsorted(key, _wrap(_bin_edges(m) - heading[:, None]) + lane[:, None])
+    inside = (i >= first) & (i <= last)  # a beam of the fan on each side of the edge
+    i = np.clip(i, first, last)
     at_edges = np.where(inside, np.minimum(d[i - 1], d[i]), 0.0)
     reach = np.minimum(at_edges[:, :-1], at_edges[:, 1:])
-    bins = np.rint(phi[order] * (1 / dtheta)).astype(np.int64) % m
-    np.minimum.at(reach.ravel(), fan[order] * m + bins, d)
+    bins = np.rint(phi * (m / (2 * np.pi))).astype(np.int64) % m
+    np.minimum.at(reach.ravel(), fan * m + bins, dist)
     return reach
+
+
+@functools.lru_cache(maxsize=8)
+def _fan_layout(fans: tuple[tuple[int, int], ...]
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """For fans (start, stop): each beam's fan, each fan's angle offset (4*pi apart) and the
+    (fans, 1) bounds lo + 1, hi - 1 of a search position with a fan beam on each side."""
+    fan = np.repeat(np.arange(len(fans)), [hi - lo for lo, hi in fans])
+    lo = np.array([lo for lo, _ in fans])[:, None]
+    hi = np.array([hi for _, hi in fans])[:, None]
+    return fan, 4 * np.pi * np.arange(len(fans)), lo + 1, hi - 1
 
 
 @functools.cache
@@ -169,11 +176,12 @@ def _bin_edges(m: int) -> np.ndarray:
     return (np.arange(m + 1) - 0.5) * (2 * np.pi / m)
 
 
-def _blind_interval(offset: np.ndarray, heading: np.ndarray, half_fov: np.ndarray,
+def _blind_interval(offset: np.ndarray, heading: list[float], half_fov: list[float],
                     ray: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """Where each ray from the centre (unit directions `ray`: cos, sin) runs through the blind
-    wedge behind each sensor at `offset` (fans, 2) from the centre: (t0, t1), each
-    (fans, m), inf where it never does.
+    wedge behind each sensor at `offset` (fans, 2) from the centre, facing `heading` with
+    half field of view `half_fov` (rad, one per fan): (t0, t1), each (fans, m), inf where it
+    never does.
 
     The blind wedge (width 2*pi - 2*half_fov < pi) is the intersection of two half-planes:
     inside iff cross(u1, w) >= 0 and cross(w, u2) >= 0, where w(t) = -offset + t * ray and
@@ -181,11 +189,16 @@ def _blind_interval(offset: np.ndarray, heading: np.ndarray, half_fov: np.ndarra
     alpha + t * beta, entered at t = -alpha / beta where beta > 0 and left there where
     beta < 0; both edges are handled at once, as a leading axis of 2.
     """
-    edge = np.stack((heading + half_fov, heading - half_fov))[:, :, None]  # (2, fans, 1)
-    sign = np.array([1.0, -1.0])[:, None, None]
-    ux, uy = sign * np.cos(edge), sign * np.sin(edge)
-    w0 = -np.asarray(offset, float)
-    alpha = ux * w0[:, 1:] - uy * w0[:, :1]  # (2, fans, 1)
+    # per edge and fan, sign * (cos a, sin a) and alpha = sign * cross(u(a), -offset)
+    u, alpha = [], []
+    for sign in (1.0, -1.0):
+        for h, half, (ox, oy) in zip(heading, half_fov, offset.tolist(), strict=True):
+            a = h + sign * half
+            ux, uy = sign * math.cos(a), sign * math.sin(a)
+            u.append((ux, uy))
+            alpha.append(uy * ox - ux * oy)
+    ux, uy = np.array(u).reshape(2, len(heading), 2, 1).transpose(2, 0, 1, 3)
+    alpha = np.array(alpha).reshape(2, len(heading), 1)
     beta = ux * ray[1] - uy * ray[0]  # (2, fans, m)
     # a ray parallel to an edge (beta = 0) stays on one side of it: a tiny positive beta
     # puts its crossing at -huge (always inside, alpha >= 0) or +huge (never)
