@@ -180,7 +180,7 @@ class GraphMap:
         at_boundary = pi < k
         covered = np.zeros(k, bool)
         covered[pi[at_boundary & (dist <= ext)]] = True  # A-3
-        chosen = self._merged(spots, ~covered, np.append(near, nid))
+        chosen = self._merged(spots, ~covered, np.concatenate((near, [nid])))
         new = np.array([self.add_node(*spots[i].tolist()) for i in chosen], int)
         self._link_visited(nid, np.concatenate((near, new)))
         node_at = np.full(k, -1)
@@ -210,7 +210,7 @@ class GraphMap:
         angles = np.flatnonzero(once) * (np.pi / m)
         goal = self._goal_direction(cell)
         if goal is not None:
-            angles = np.append(goal[0], angles)
+            angles = np.concatenate(([goal[0]], angles))
         radii = cell.extent(angles)
         if goal is not None and not self._leaves_toward_goal(cell, goal, radii[0]):
             angles, radii = angles[1:], radii[1:]
@@ -280,7 +280,8 @@ class GraphMap:
         """Rule B for the newly visited `nid` against the nodes `cand` (all within reach),
         and its goal link if its cell holds the goal."""
         n = cand.size
-        ends = self.xy[cand] if self.goal is None else np.vstack((self.xy[cand], self.goal))
+        ends = self.xy[cand] if self.goal is None else np.concatenate((self.xy[cand],
+                                                                        self.goal[None]))
         d = ends - self.xy[nid]
         dist = np.hypot(d[:, 0], d[:, 1])
         angle = np.arctan2(d[:, 1], d[:, 0])
