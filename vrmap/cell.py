@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterator
 
@@ -48,13 +49,17 @@ def cell_radius(d: np.ndarray, rmin: float, rmax: float, rth: float) -> float:
     ds = np.sort(d)
     m = len(ds)
     prefix = np.cumsum(ds)
-    below = np.concatenate(([0.0], prefix[:-1]))  # sum of the j values before ds[j]
-    # g at each sorted value (j values below it), non-decreasing; g(ds[0]) = 0 <= rth
-    g_at = (np.arange(m) * ds - below) / m
-    j = int(np.searchsorted(g_at, rth, side="right"))
+    # m * g at each sorted value ds[j] (j values below it), non-decreasing, 0 at ds[0]
+    mg_at = _ranks(m) * ds - (prefix - ds)
+    j = int(np.searchsorted(mg_at, m * rth, side="right"))
     # on the piece with j values below r, g(r) = (j*r - prefix[j-1]) / m
     r_hat = (m * rth + prefix[j - 1]) / j
     return float(max(rmin, min(rmax, float(ds[-1]), r_hat)))
+
+
+@functools.cache
+def _ranks(m: int) -> np.ndarray:
+    return np.arange(m, dtype=float)
 
 
 class _DepthCurve:

@@ -225,6 +225,7 @@ def erode(profile: np.ndarray, rho: float, rmax: float) -> np.ndarray:
     m = len(profile)
     dtheta = 2 * np.pi / m
     r = np.where(profile < rmax + rho, profile, np.inf).astype(np.float32)
+    squared = r * r
     reach = math.asin(min(1.0, rho / float(r.min()))) / dtheta + 0.5
     wd = min(m // 4, int(reach) + 1)  # no pair farther apart than wd bins touches
     sin2_d = _edge_angle_tables(m)[0]
@@ -232,7 +233,7 @@ def erode(profile: np.ndarray, rho: float, rmax: float) -> np.ndarray:
     out = np.full(4 * m, np.inf, np.float32)  # directions -m .. 3m - 1, folded at the end
     with np.errstate(invalid="ignore"):
         for k0 in range(0, wd + 1, WINDOW_ROWS):
-            arc = _arc(r * r * sin2_d[k0, 0] <= rho2)  # the bins that touch at offset k0
+            arc = _arc(squared * sin2_d[k0, 0] <= rho2)  # the bins that touch at offset k0
             if arc is not None:
                 _contacts(out, r, rho2, arc, k0, min(WINDOW_ROWS, wd + 1 - k0))
     out = np.fmin(np.fmin(out[:m], out[m:2 * m]), np.fmin(out[2 * m:3 * m], out[3 * m:]))
