@@ -132,6 +132,17 @@ def test_erode_equals_the_all_pairs_definition(boxes, x, y):
                        atol=2e-5, rtol=0)
 
 
+@settings(max_examples=200, deadline=None)
+@given(st.sampled_from([8, 30, 361, 1000]), st.floats(0.05, 0.5), st.data())
+def test_erode_equals_the_all_pairs_definition_for_any_m(m, rho, data):
+    """Any number of directions (not only multiples of anything), any robot radius, bins as
+    near as the robot's own disk."""
+    r = data.draw(st.lists(st.floats(rho, 5.0), min_size=m, max_size=m))
+    profile = np.asarray(r)
+    assert np.allclose(erode(profile, rho, RMAX), brute_force_erode(profile, rho, RMAX),
+                       atol=2e-5, rtol=0)
+
+
 @settings(max_examples=300)
 @given(st.lists(st.booleans(), min_size=1, max_size=50))
 def test_arc_is_the_shortest_circular_run_holding_every_true_bin(bits):
