@@ -13,6 +13,7 @@ MAX_ITERATIONS = 200
 """Cap on the paper's STEP2-3 loop (SPEC.md [ours])."""
 MIN_CHANGE = 1e-9
 """The loop also stops when R_i changes by less than this, m."""
+_TINY = np.finfo(float).tiny
 
 
 def radius_iterates(d: np.ndarray, rmin: float, rmax: float, rth: float) -> Iterator[float]:
@@ -147,6 +148,3 @@ def polygon_extent(f_rows: np.ndarray, rows: np.ndarray, angles: np.ndarray) -> 
     f1 = flat.take(np.where(k == m - 1, at - (m - 1), at + 1))
     denom = np.maximum(f1 * np.sin(dtheta - alpha) + f0 * np.sin(alpha), _TINY)
     return f0 * f1 * math.sin(dtheta) / denom
-
-
-_TINY = np.finfo(float).tiny

@@ -68,7 +68,7 @@ def effective_ranges(scan: Scan, bridge: int = 2) -> np.ndarray:
     a run of at most `bridge` beams between valid ones, which takes the shorter neighbour.
     """
     r = np.where(scan.hits, scan.ranges, scan.max_range).astype(float, copy=False)
-    valid = np.isfinite(r) & (r >= 0)  # Scan.valid(): a no-return beam has max range here
+    valid = scan.valid()
     if valid.all():
         return r
     r[~valid] = 0.0

@@ -185,9 +185,11 @@ class GraphMap:
         self._link_visited(nid, np.concatenate((near, new)))
         node_at = np.full(k, -1)
         node_at[chosen] = new
-        u = node_at[pi[~at_boundary] - k]
-        held = (u >= 0) & (ext[~at_boundary] >= dist[~at_boundary] * (1 - LINK_TOLERANCE))
-        self._link_pairs(u[held], ci[~at_boundary][held])
+        at_spot = ~at_boundary
+        u = node_at[pi[at_spot] - k]
+        placed = u >= 0  # the spot became a node
+        self._link_held(u[placed], ci[at_spot][placed], dist[at_spot][placed],
+                        ext[at_spot][placed])
         return new.tolist()
 
     def _proposals(self, cell: Cell) -> np.ndarray:
@@ -299,12 +301,15 @@ class GraphMap:
         """Rule B for unvisited `nodes`: link each to every visited node in `cells` whose
         cell holds the whole segment."""
         pi, ci, dist, ext = self._pairs_in_cells(self.xy[nodes], cells)
-        held = ext >= dist * (1 - LINK_TOLERANCE)
-        self._link_pairs(nodes[pi[held]], ci[held])
+        self._link_held(nodes[pi], ci, dist, ext)
 
-    def _link_pairs(self, a: np.ndarray, b: np.ndarray) -> None:
-        for u, v in zip(a.tolist(), b.tolist(), strict=True):
-            self.link(u, v)
+    def _link_held(self, u: np.ndarray, v: np.ndarray, dist: np.ndarray,
+                   ext: np.ndarray) -> None:
+        """Rule B for unvisited nodes u[i] and visited nodes v[i], `dist` apart: link each
+        pair where v's cell holds the whole segment (its extent `ext` toward u reaches u)."""
+        held = ext >= dist * (1 - LINK_TOLERANCE)
+        for a, b in zip(u[held].tolist(), v[held].tolist(), strict=True):
+            self.link(a, b)
 
     def _link_goal_if_inside(self, v: int) -> None:
         d = self.goal - self.xy[v]
