@@ -38,9 +38,6 @@ def run_with(fault, out):
     return result, list(frames(out / "bus.log"))
 
 
-@pytest.mark.xfail(reason=(
-    "fails since the robot description's heartbeat period and footprint "
-    "landed (rho 0.32); not yet diagnosed"), strict=False)
 def test_a_silent_controller_stops_every_wheel_within_three_heartbeats(tmp_path):
     result, log = run_with("silent=1@6", tmp_path)
     assert "node 1" in result["message"] and "silent" in result["message"]
@@ -48,12 +45,13 @@ def test_a_silent_controller_stops_every_wheel_within_three_heartbeats(tmp_path)
                      if node == 1 and name in ("Heartbeat", "Get_Encoder_Estimates"))
     idle = min(t for t, node, name, v in log if name == "Set_Axis_State" and t > last_heard
                and v["requested_state"] == 1)
-    # from detection on, every setpoint is zero, and IDLE follows for all nodes
-    after = [(t, node, v["vel"]) for t, node, name, v in log
-             if name == "Set_Input_Vel" and t > last_heard + 0.3 + 0.011]
-    assert after and all(vel == 0.0 for _, _, vel in after)
-    first_zero = min(t for t, _, _ in after)
-    assert first_zero - last_heard <= 3 * 0.1 + 0.02  # three heartbeat periods (+ one tick)
+    # the first zero setpoint comes within three heartbeat periods (+ one tick) of the last
+    # frame heard, and from then on every setpoint is zero
+    setpoints = [(t, v["vel"]) for t, node, name, v in log
+                 if name == "Set_Input_Vel" and t > last_heard]
+    first_zero = min(t for t, vel in setpoints if vel == 0.0)
+    assert first_zero - last_heard <= 3 * 0.1 + 0.02
+    assert all(vel == 0.0 for t, vel in setpoints if t >= first_zero)
     assert {node for t, node, name, v in log if name == "Set_Axis_State" and t >= idle
             and v["requested_state"] == 1} == {0, 1, 2}
 

@@ -3,7 +3,6 @@ outside the data, the path coloured in the order it was driven."""
 
 import matplotlib.pyplot as plt
 import numpy as np
-import pytest
 from PIL import Image
 
 from vrmap.graphmap import GraphMap
@@ -32,9 +31,6 @@ def test_figure_shows_cells_nodes_and_path(lab, tmp_path):
     assert light_blue.sum() > 1000
 
 
-@pytest.mark.xfail(reason=(
-    "the pixel probe of the path's colour hits another layer on the "
-    "frontier planner's path; the probe needs a layer-aware check"), strict=False)
 def test_legend_lists_every_layer_outside_the_axes_and_the_path_runs_dark_to_bright(lab):
     obstacles, bounds, start, goal, _ = lab
     gmap, result = lab_run(lab)
@@ -56,11 +52,25 @@ def test_legend_lists_every_layer_outside_the_axes_and_the_path_runs_dark_to_bri
     cmap = plt.get_cmap(PATH_CMAP)
     w = np.asarray(result.waypoints)
     mids = (w[:-1] + w[1:]) / 2
-    clear = np.hypot(*(mids - w[-1]).T) > 0.35  # beyond the robot drawn at the end
-    last = int(np.flatnonzero(clear)[-1])
-    for segment in (0, last):
+    # probe only where the path does not pass twice and no marker (start, goal, the robot at
+    # the end) is drawn over it
+    clear = np.array([
+        np.hypot(*(mids[i] - w[-1])) > 0.35 and np.hypot(*(mids[i] - w[0])) > 0.15
+        and all(segment_distance(mids[i], w[j], w[j + 1]) > 0.08
+                for j in range(len(w) - 1) if abs(j - i) > 1)
+        for i in range(len(mids))])
+    probes = np.flatnonzero(clear)
+    assert probes[-1] - probes[0] >= len(mids) / 2  # the probes span the drive
+    for segment in (probes[0], probes[-1]):
         expected = cmap(segment / (len(w) - 2))
         x, y = ax.transData.transform(mids[segment])
-        pixel = img[int(round(height - y)), int(round(x))]
+        pixel = img[int(height - y), int(x)]  # the pixel that holds display point (x, y)
         assert np.abs(pixel - 255 * np.asarray(expected[:3])).max() < 60, (segment, pixel)
     plt.close(fig)
+
+
+def segment_distance(p, a, b) -> float:
+    """Distance (m) from point p to the segment a-b."""
+    ab = b - a
+    t = np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-12), 0.0, 1.0)
+    return float(np.hypot(*(p - a - t * ab)))
