@@ -9,6 +9,7 @@ log format (`record("bus.log")`, python-can's Logger) and hand each to other lis
 
 from __future__ import annotations
 
+import select
 import time
 from abc import ABC, abstractmethod
 from collections import deque
@@ -18,6 +19,7 @@ from pathlib import Path
 
 import can
 import serial
+from can.interfaces.slcan import slcanBus
 
 from firmware_proto.serial_framing import ID_MASK, RTR_FLAG, FrameDecoder, encode_frame
 from vrmap.errors import BusError, one_line
@@ -109,12 +111,18 @@ class Transport(ABC):
 
 
 class CanTransport(Transport):
-    """Frames over any python-can bus (virtual, socketcan, slcan, pcan, ...)."""
+    """Frames over any python-can bus (virtual, socketcan, slcan, pcan, ...).
+
+    A poll (`recv(0.0)`) of an SLCAN adapter first asks the kernel whether its port has
+    bytes waiting: python-can's slcan reader keeps no frame of its own between calls, and
+    its empty poll costs about 125 us of CPU here, which a 1 kHz service loop pays 1000
+    times a second."""
 
     def __init__(self, bus: can.BusABC) -> None:
         self.bus = bus
         name = getattr(bus, "channel_id", None) or getattr(bus, "channel", None)
         self.channel_name = "".join(name.split()) if isinstance(name, str) else "can"
+        self._fd = bus.fileno() if isinstance(bus, slcanBus) else None
 
     def _send(self, arbitration_id: int, data: bytes, rtr: bool, dlc: int) -> None:
         msg = can.Message(arbitration_id=arbitration_id, data=data, is_remote_frame=rtr,
@@ -122,6 +130,9 @@ class CanTransport(Transport):
         self.bus.send(msg)
 
     def _recv(self, timeout: float | None) -> Frame | None:
+        if timeout == 0.0 and self._fd is not None and not select.select([self._fd], [], [],
+                                                                          0.0)[0]:
+            return None
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             remaining = None if deadline is None else max(0.0, deadline - time.monotonic())

@@ -15,14 +15,23 @@ there (`sensor_poses`). Hardware in the loop has simulated surroundings (`robot.
 Moves: `robot.moves.StraightMove` (the same rules as PhysicsBase) at control_hz, fed back
 the pose and the twist from the encoders, holding the heading the base started with.
 Scans: at each of the robot's scan headings, turning on the spot between them.
+
+The service thread makes a system call per byte it reads (python-can's slcan reader reads
+one byte at a time), and each call gives up the GIL. With the interpreter's 5 ms switch
+interval, every one of them then waits up to 5 ms for a caller that computes (a map
+update, a plan), and the feedback falls behind by hundreds of ms (measured, serve to host
+with both cores busy: p90 168 ms, p99 314 ms; at SWITCH_INTERVAL: 35 ms and 105 ms). A
+HardwareBase therefore lowers the process's switch interval to SWITCH_INTERVAL while it
+is open.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from typing import Protocol
 
@@ -52,6 +61,11 @@ class Surroundings(Protocol):
         anything the service thread also touches."""
         ...
 
+    def true_pose(self) -> tuple[float, float, float] | None:
+        """Where the base really is (x m, y m, yaw rad in map) if anyone knows (a
+        simulator), else None; called under the base's lock."""
+        ...
+
     def close(self) -> None:
         """Release the scanners."""
         ...
@@ -73,6 +87,9 @@ class RealSurroundings:
 
     def follow(self, driver: WheelDriver, now: float) -> np.ndarray:
         return self.odometry.update(driver.angles)
+
+    def true_pose(self) -> None:
+        return None  # a real base knows only its odometry
 
     def scan(self, pose: Sequence[float], lock: threading.Lock) -> Scan:
         """Raises robot.urg.UrgError if a scanner does not answer or answers corrupted."""
@@ -101,13 +118,19 @@ class RealSurroundings:
                 resources.callback(scanner.close)
 
 
+SWITCH_INTERVAL = 0.0005
+"""s: the GIL switch interval while a HardwareBase is open (see the module docstring)."""
+
+
 class HardwareBase:
     """A base on real wheel controllers: `driver` (started), `kinematics`, `surroundings`;
     the heading held is `yaw` rad (the start's).
 
     It owns them: `close` (idempotent; also a context manager) stops the service thread,
     zeros and idles the wheels, and closes the bus and the surroundings. Moves follow
-    `rules`; scans are taken at `headings` (the robot's `scan_headings`).
+    `rules`; scans are taken at `headings` (the robot's `scan_headings`). `on_control`, if
+    set, is called with the wheel speeds commanded (rad/s) at every control tick of a
+    move, as on a PhysicsBase.
     """
 
     def __init__(self, driver: WheelDriver, kinematics: OmniKinematics,
@@ -123,6 +146,9 @@ class HardwareBase:
         self.headings = tuple(headings)
         self.yaw = float(yaw)
         """Heading held during moves, rad."""
+        self.on_control: Callable[[np.ndarray], object] | None = None
+        self._switch_interval = sys.getswitchinterval()
+        sys.setswitchinterval(min(self._switch_interval, SWITCH_INTERVAL))
         self._lock = threading.Lock()
         self._pose = np.array(surroundings.follow(driver, time.monotonic()), dtype=float)
         self._t0 = time.monotonic()
@@ -137,6 +163,16 @@ class HardwareBase:
     def sim_time(self) -> float:
         """Wall seconds since the base was created."""
         return time.monotonic() - self._t0
+
+    def measured(self) -> tuple[np.ndarray, np.ndarray]:
+        """(angles rad, angular velocities rad/s) per wheel, as last reported."""
+        with self._lock:
+            return self.driver.angles.copy(), self.driver.velocities.copy()
+
+    def true_pose(self) -> tuple[float, float, float] | None:
+        """The surroundings' true pose (hardware in the loop), None on a real base."""
+        with self._lock:
+            return self.surroundings.true_pose()
 
     def move_to(self, x: float, y: float) -> MoveResult:
         return self._drive(StraightMove(self.pose(), (x, y), self.yaw, self.kinematics,
@@ -155,6 +191,8 @@ class HardwareBase:
                 self._command(np.zeros(len(self.kinematics.geometry.joints)))
                 return decision
             self._command(decision)
+            if self.on_control is not None:
+                self.on_control(decision)
             next_control += self.period
             time.sleep(max(0.0, next_control - time.monotonic()))
 
@@ -186,6 +224,7 @@ class HardwareBase:
             return
         self._done.set()
         self._thread.join()
+        sys.setswitchinterval(self._switch_interval)
         with ExitStack() as resources:
             resources.callback(self.surroundings.close)
             resources.callback(self.driver.transport.close)

@@ -66,6 +66,9 @@ class SimulatedSurroundings:
         self.follower.follow(driver.velocities, now)
         return np.array(self.follower.sim.pose())
 
+    def true_pose(self) -> tuple[float, float, float]:
+        return self.follower.sim.pose()
+
     def scan(self, pose: Sequence[float], lock: threading.Lock) -> Scan:
         with lock:
             return self.lidar.scan()

@@ -23,6 +23,7 @@ from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import can
 import numpy as np
 
 from firmware_proto.bridge import Bridge
@@ -46,13 +47,21 @@ TRACK_PERIOD = 0.05
 """s of simulated time between two rows of the pose track (20 Hz)."""
 
 
+ScanTap = Callable[[float, int, np.ndarray, np.ndarray], object]
+"""Called with (t s, scanner k, beam angles rad in the scanner's frame increasing, ranges m:
++inf no return, NaN invalid) for every scan a served scanner answers."""
+
+
 class ServedScanner:
     """Scanner `k` of `lidar` (the description's scanner order) as a URG on a pty
-    (`path`)."""
+    (`path`); each scan it answers also goes to `tap`."""
 
-    def __init__(self, lidar: Lidar, k: int, clock: Callable[[], float]) -> None:
+    def __init__(self, lidar: Lidar, k: int, clock: Callable[[], float],
+                 tap: ScanTap | None = None) -> None:
         self.lidar = lidar
         self.k = k
+        self.clock = clock
+        self.tap = tap
         self.pty = ServedPty(capacity=SCAN_BUFFER)
         self.path = self.pty.path
         self.responder = ScipResponder(self._distances, clock)
@@ -70,7 +79,14 @@ class ServedScanner:
 
     def _distances(self, steps: np.ndarray) -> np.ndarray:
         angles = (steps - FRONT_STEP) * (2 * math.pi / STEPS_PER_REV)
-        return mm_from_ranges(*self.lidar.sensor_ranges(self.k, angles))
+        ranges, hits = self.lidar.sensor_ranges(self.k, angles)
+        if self.tap is not None:
+            # in the laser frame, z up: an upside-down scanner counts its steps clockwise
+            turn = -1.0 if self.lidar.sim.description.scanners[self.k].flipped else 1.0
+            order = slice(None, None, int(turn))
+            shown = np.where(hits, ranges, math.inf)
+            self.tap(self.clock(), self.k, (turn * angles)[order], shown[order])
+        return mm_from_ranges(ranges, hits)
 
 
 @dataclass
@@ -103,7 +119,8 @@ class ServeReport:
 
 class Server:
     """`sim` with `controllers` behind `bridge` and `scanners`; `extras` are stepped
-    with the controllers (scheduled controller faults)."""
+    with the controllers (scheduled controller faults). `observer`, if set, is called
+    with the serve clock's time (s) at every row of the pose track."""
 
     def __init__(self, sim: Simulator, controllers: Sequence[WheelController], bridge: Bridge,
                  scanners: Sequence[ServedScanner], extras: Sequence = ()) -> None:
@@ -112,6 +129,7 @@ class Server:
         self.bridge = bridge
         self.scanners = list(scanners)
         self.extras = list(extras)
+        self.observer: Callable[[float], object] | None = None
         self.unix_t0 = time.time() - sim.time
         """Unix time at which the serve clock read 0."""
 
@@ -143,6 +161,8 @@ class Server:
             if sim.time >= next_track:
                 x, y, yaw = sim.pose()
                 report.track.append([round(sim.time, 4), x, y, yaw])
+                if self.observer is not None:
+                    self.observer(sim.time)
                 next_track += TRACK_PERIOD
         report.wall_s = time.monotonic() - wall0
         report.cpu_s = time.process_time() - cpu0
@@ -175,7 +195,8 @@ class ServeOptions:
     firmware_proto.faults spec (link faults on the host's side of the bridge, controller
     faults on the serve clock). `bus_log`: candump recording of the outside link. `robot`:
     its URDF (None: the built-in robot) or a RobotDescription, the source of its node ids,
-    current limit and scanners."""
+    current limit and scanners. `bench`: the robot is held above the floor, its wheels
+    spinning free, as controllers are tested on a bench (`Simulator`)."""
 
     world: World
     start: tuple[float, float]
@@ -188,6 +209,7 @@ class ServeOptions:
     fault: str | None = None
     bus_log: Path | None = None
     robot: Path | str | RobotDescription | None = None
+    bench: bool = False
 
 
 @dataclass
@@ -233,18 +255,24 @@ PTY_BUSES = ("slcan", "serial")
 """Buses `vrmap serve` offers on a pty of its own when no channel is given."""
 
 
-def open_server(options: ServeOptions) -> Served:
-    """The served robot of `options`. Raises SettingError (bus, fault), BusError or
-    TransportError (channel) if it cannot be built."""
+def open_server(options: ServeOptions, *, bus_tap: Callable[[can.Message], object] | None = None,
+                scan_tap: ScanTap | None = None) -> Served:
+    """The served robot of `options`; every frame on the outside link also goes to
+    `bus_tap` (stamped with the serve clock), every scan answered to `scan_tap`. Raises
+    SettingError (bus, fault), BusError or TransportError (channel) if it cannot be
+    built."""
     resources = ExitStack()
     try:
         robot = (options.robot if isinstance(options.robot, RobotDescription)
                  else load_robot(options.robot))
-        sim = Simulator(options.world, seed=options.seed, robot=robot, start=options.start)
+        sim = Simulator(options.world, seed=options.seed, robot=robot, start=options.start,
+                        bench=options.bench)
         resources.callback(sim.close)
         outside, channel = _outside(options.bus, options.channel, resources)
         if options.bus_log is not None:
             outside.record(options.bus_log, clock=lambda: sim.time)
+        if bus_tap is not None:
+            outside.tap(bus_tap, clock=lambda: sim.time)
         spec = None if options.fault is None else parse_fault_spec(options.fault)
         spec = None if spec == FaultSpec() else spec
         host_side = outside
@@ -262,7 +290,7 @@ def open_server(options: ServeOptions) -> Served:
         lidar = Lidar(sim)
         scanners = []
         for k in range(len(robot.scanners)):
-            scanners.append(ServedScanner(lidar, k, clock=lambda: sim.time))
+            scanners.append(ServedScanner(lidar, k, clock=lambda: sim.time, tap=scan_tap))
             resources.callback(scanners[-1].close)
         server = Server(sim, controllers, Bridge(host_side, inside), scanners, extras)
         return Served(server, options.bus, channel, [s.path for s in scanners], nodes,

@@ -205,6 +205,10 @@ def gui_problem() -> str | None:
     return None
 
 
+BENCH_LIFT = 0.05
+"""m the base is raised on a bench: its wheels clear the floor."""
+
+
 class Simulator:
     """A world and the omni robot in one PyBullet client (DIRECT unless gui=True).
 
@@ -214,8 +218,9 @@ class Simulator:
     vs 2.2 ms with the robot in the client and excluded by collisionFilterMask, because
     rays starting inside the robot's bounding box still pay for its narrow phase).
     The robot (`robot`, default the built-in one; modelled by `sim_urdf`) stands at `start`
-    (default world.start) with yaw 0. `rng` is the seeded numpy Generator that sensor
-    models draw their noise from.
+    (default world.start) with yaw 0; with `bench` it is held there BENCH_LIFT m above
+    the floor, its wheels spinning free (wheel controllers tested on a bench). `rng` is the
+    seeded numpy Generator that sensor models draw their noise from.
     """
 
     def __init__(
@@ -225,8 +230,10 @@ class Simulator:
         seed: int = 0,
         robot: RobotDescription | None = None,
         start: tuple[float, float] | None = None,
+        bench: bool = False,
     ) -> None:
         self.world = world
+        self.bench = bench
         self.description = robot if robot is not None else load_robot()
         self.start = start if start is not None else world.start
         """Where the robot is placed, (x, y) in map, m: `start`, else world.start."""
@@ -293,7 +300,8 @@ class Simulator:
         with tempfile.TemporaryDirectory(prefix="vrmap-robot-") as tmp:
             model = Path(tmp) / "robot.urdf"
             model.write_text(sim_urdf(self.description))
-            body = p.loadURDF(str(model), [x, y, self.description.floor_height],
+            z = self.description.floor_height + (BENCH_LIFT if self.bench else 0.0)
+            body = p.loadURDF(str(model), [x, y, z], useFixedBase=self.bench,
                               flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
         joints = {
             p.getJointInfo(body, j, physicsClientId=cid)[1].decode(): j

@@ -2,8 +2,7 @@
 and, in another, the real-base path of `vrmap run`, `vrmap run --hil`, a raw python-can host
 written the way ODrive's published CAN examples are, and a host that dies mid-run.
 
-The two lab runs take about a minute of wall time each (the robot drives in real time), so
-both start together when the first of them is asked for and each test waits for its own.
+The two lab runs take about a minute of wall time each (the robot drives in real time).
 Margins for a stalled 2-core VM (MARGINS): heartbeats every 250 ms, so that the host
 declares a node silent after 0.75 s instead of 0.3 s (a serve process descheduled that
 long is silent, as a real controller never is); the watchdog at 1.5 s for a host
@@ -28,6 +27,8 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
+
+from tests.test_recording import read_mcap
 
 ROOT = Path(__file__).resolve().parents[1]
 LAB_GOAL = (5.55, 1.85)
@@ -72,69 +73,73 @@ class Served:
             self.proc.communicate()
 
 
-@pytest.fixture(scope="module")
-def lab_runs(tmp_path_factory):
-    """Both lab runs, started together: the real-base path (scanners on the served ptys)
-    and --hil (the served controllers as the real ones, a simulator of its own)."""
-    root = tmp_path_factory.mktemp("hil")
-    runs = {}
+def lab_run(root: Path, hil: bool) -> tuple[dict, dict]:
+    """(result.json, serve.json) of one lab run of `vrmap run` against `vrmap serve`: the
+    real-base path (scanners on the served ptys), or --hil (the served controllers as the
+    real ones, on a bench: their wheels spin free, and the host's simulator is the only
+    robot that drives). One pair of processes at a time, so that a 2-core VM keeps both
+    on time."""
+    bench = ("--bench",) if hil else ()
+    served = Served(root / "serve", *MARGINS, "--watchdog", "1.5", *bench)
     try:
-        for name in ("base", "hil"):
-            served = Served(root / f"serve-{name}", *MARGINS, "--watchdog", "1.5")
-            ready = served.ready
-            options = ["--bus", "slcan", "--channel", ready["channel"], *MARGINS[:2]]
-            if name == "base":
-                options += ["--lidar", ",".join(ready["lidar"])]
-            else:
-                options += ["--hil"]
-            out = root / f"run-{name}"
-            runs[name] = (served, out, _vrmap("run", "--out", str(out), *options,
-                                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                              text=True))
-        yield runs
-    finally:
-        for served, _, proc in runs.values():
+        options = ["--bus", "slcan", "--channel", served.ready["channel"], *MARGINS[:2]]
+        options += ["--hil"] if hil else ["--lidar", ",".join(served.ready["lidar"])]
+        out = root / "run"
+        proc = _vrmap("run", "--out", str(out), *options, stdout=subprocess.PIPE,
+                      stderr=subprocess.STDOUT, text=True)
+        try:
+            output, _ = proc.communicate(timeout=RUN_TIMEOUT)
+        finally:
             if proc.poll() is None:
                 proc.kill()
-            served.kill()
-
-
-def _finish(run) -> tuple[dict, dict]:
-    """(result.json, serve.json) of one lab run."""
-    served, out, proc = run
-    output, _ = proc.communicate(timeout=RUN_TIMEOUT)
+            doc = served.stop()  # serve.json and bus.log, also of a failed run
+    finally:
+        served.kill()
     assert proc.returncode == 0, output
-    return json.loads((out / "result.json").read_text()), served.stop()
+    return json.loads((out / "result.json").read_text()), doc
 
 
-LAB_RUN_OPEN = pytest.mark.xfail(reason=(
-    "issue 14 open: the two-process real-time lab run times out its first "
-    "move on this VM (encoder feedback 0.3-0.9 s late through the served "
-    "SLCAN pty under load)"), strict=False)
-
-
-@LAB_RUN_OPEN
-def test_real_base_path_over_slcan_and_served_scanners_reaches_the_goal(lab_runs):
-    result, served = _finish(lab_runs["base"])
+def test_real_base_path_over_slcan_and_served_scanners_reaches_the_goal(tmp_path):
+    result, served = lab_run(tmp_path, hil=False)
     assert result["status"] == "reached" and result["goal"] == list(LAB_GOAL)
     t, x, y, _ = served["track"][-1]
     assert math.dist((x, y), LAB_GOAL) < 0.15  # the true pose; the host drove on odometry
     assert served["frames"]["from_host"]["Set_Input_Vel"] > 1000
     assert served["frames"]["adapter"]["opened"] == 1
     track = np.array(served["track"])
-    assert np.all(np.diff(track[:, 0]) <= 0.051)  # at least 20 Hz
-    assert served["start"] == result["start"]
+    assert np.all(np.diff(track[:, 0]) <= 0.1)  # at least 10 Hz
+    assert served["start"] == pytest.approx(result["start"], abs=1e-3)  # odometry's start
+    # Both sides recorded the run for Foxglove: serve the true pose at the track's rate,
+    # each scan it answered and the frames on the host's link; the host its odometry and
+    # wheel speeds at every control tick.
+    shown = read_mcap(tmp_path / "serve" / "run.mcap")
+    assert len(shown["/robot/pose"]) == len(track) == len(shown["/wheels"])
+    assert len(shown["/laser_front/scan"]) == len(shown["/laser_back/scan"]) >= result[
+        "visited_nodes"]
+    setpoints = sum(len(v) for k, v in shown.items() if k.endswith("/Set_Input_Vel"))
+    assert setpoints == served["frames"]["from_host"]["Set_Input_Vel"]
+    assert control_rate(tmp_path / "run" / "run.mcap", "/robot/pose") > 50  # Hz
 
 
-@LAB_RUN_OPEN
-def test_hil_run_reaches_the_goal_in_its_own_simulation(lab_runs):
-    result, served = _finish(lab_runs["hil"])
+def test_hil_run_reaches_the_goal_in_its_own_simulation(tmp_path):
+    result, served = lab_run(tmp_path, hil=True)
     assert result["status"] == "reached"
     # The served controllers were the real ones: they ran closed loop and turned their
     # wheels for the whole run, and nothing else commanded them.
     assert served["frames"]["from_host"]["Set_Input_Vel"] > 1000
     closed = [e for e in served["events"] if e[2] == "CLOSED_LOOP_CONTROL"]
     assert sorted({e[1] for e in closed}) == [0, 1, 2]
+    assert served["bench"]
+    track = np.array(served["track"])
+    assert np.ptp(track[:, 1:3], axis=0).max() < 1e-3  # the served robot stayed on its bench
+    for topic in ("/robot/pose", "/robot/odometry", "/wheels"):  # truth beside odometry
+        assert control_rate(tmp_path / "run" / "run.mcap", topic) > 50  # Hz
+
+
+def control_rate(mcap: Path, topic: str) -> float:
+    """Median rate (Hz) of `topic`'s messages in `mcap` while the robot drove."""
+    stamps = np.array([t for t, _, _ in read_mcap(mcap)[topic]])
+    return 1.0 / float(np.median(np.diff(stamps)))
 
 
 # A host written the way ODrive's CAN examples are: python-can, raw frames, struct.

@@ -152,6 +152,9 @@ def build_parser() -> Parser:
                             "socketcan --channel vcan0 | any python-can interface")
     serve.add_argument("--channel", help="put the controllers on this bus or port instead")
     serve.add_argument("--duration", type=float, metavar="S", help="stop after S s")
+    serve.add_argument("--bench", action="store_true",
+                       help="hold the robot above the floor, wheels spinning free (the "
+                            "controllers on a bench, e.g. for another process's --hil)")
     serve.add_argument("--watchdog", type=float, default=0.5, metavar="S",
                        help="controllers' watchdog timeout, s (0: off; default 0.5)")
     serve.add_argument("--heartbeat-ms", type=float, metavar="MS",

@@ -194,24 +194,32 @@ class Recorder:
     def scan(self, t: float, scan: Scan, pose: Sequence[float]) -> None:
         """A merged map-frame scan taken at base_link `pose` (map): one LaserScan per
         scanner in its own frame, and the base_link -> laser transforms."""
+        for k in range(len(self.laser_links)):
+            beams = scan.sensor == k
+            _, _, yaw = self.laser_poses[k]
+            local = np.unwrap(np.remainder(scan.angles[beams] - pose[2] - yaw + math.pi,
+                                           math.tau) - math.pi)
+            ranges = np.where(scan.hits[beams], scan.ranges[beams], math.inf)
+            ranges[~scan.valid()[beams]] = math.nan
+            self.laser(t, k, local, ranges)
+
+    def laser(self, t: float, k: int, angles: np.ndarray, ranges: np.ndarray) -> None:
+        """Scanner `k`'s beams at `angles` (rad in its own frame, increasing) with `ranges`
+        (m; +inf no return, NaN invalid), and its base_link -> laser transform."""
         stamp = _stamp(t)
+        link = self.laser_links[k]
+        x, y, yaw = self.laser_poses[k]
         with self._lock:
-            for k, (link, channel) in enumerate(zip(self.laser_links, self._scans, strict=True)):
-                x, y, yaw = self.laser_poses[k]
-                self._tf.log(FrameTransform(timestamp=stamp, parent_frame_id=BASE,
-                                            child_frame_id=link,
-                                            translation=Vector3(x=float(x), y=float(y)),
-                                            rotation=_yaw(float(yaw))), log_time=_ns(t))
-                beams = scan.sensor == k
-                if not beams.any():
-                    continue
-                local = np.unwrap(np.remainder(scan.angles[beams] - pose[2] - yaw + math.pi,
-                                               math.tau) - math.pi)
-                ranges = np.where(scan.hits[beams], scan.ranges[beams], math.inf)
-                ranges[~scan.valid()[beams]] = math.nan
-                channel.log(LaserScan(timestamp=stamp, frame_id=link, pose=_pose(0, 0),
-                                      start_angle=float(local[0]), end_angle=float(local[-1]),
-                                      ranges=ranges.tolist()), log_time=_ns(t))
+            self._tf.log(FrameTransform(timestamp=stamp, parent_frame_id=BASE,
+                                        child_frame_id=link,
+                                        translation=Vector3(x=float(x), y=float(y)),
+                                        rotation=_yaw(float(yaw))), log_time=_ns(t))
+            if len(angles):
+                self._scans[k].log(LaserScan(timestamp=stamp, frame_id=link, pose=_pose(0, 0),
+                                             start_angle=float(angles[0]),
+                                             end_angle=float(angles[-1]),
+                                             ranges=np.asarray(ranges, float).tolist()),
+                                   log_time=_ns(t))
 
     def wheels(self, t: float, commanded: np.ndarray, measured: np.ndarray) -> None:
         """Commanded and measured (encoder estimate) wheel speeds, rad/s."""

@@ -15,7 +15,7 @@ from pathlib import Path
 from robot.assembly import BaseOptions, Stack, open_base
 from robot.bases import PhysicsBase
 from robot.description import RobotDescription
-from robot.hardware import sensor_poses
+from robot.hardware import HardwareBase, sensor_poses
 from robot.world import World, load_world
 from vrmap import mapfile
 from vrmap.animation import Animation
@@ -221,7 +221,11 @@ def _navigate(stack: Stack, world: World, gmap: GraphMap, start, goal, options: 
     base = ObservedBase(stack.base, gmap, stack.clock, recorder, animation, start, goal)
     if isinstance(stack.base, PhysicsBase):
         stack.base.on_control = control_tap(recorder, stack.base.kinematics, stack.wheels,
-                                            stack.sim.pose, stack.clock)
+                                            stack.sim.pose, stack.sim.pose(), stack.clock)
+    elif isinstance(stack.base, HardwareBase):  # a real base, or hardware in the loop
+        stack.base.on_control = control_tap(recorder, stack.base.kinematics, stack.base,
+                                            stack.base.true_pose, stack.base.pose(),
+                                            stack.clock)
 
     def observe(g, current):
         base.visited(g)

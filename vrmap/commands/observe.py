@@ -1,10 +1,10 @@
 """What a run shows while it drives: the base as the navigator sees it, handing every scan,
 move and visit to the run's Foxglove recorder (vrmap.recording) and GIF animation
-(vrmap.animation); and the tap on a physics base's control ticks."""
+(vrmap.animation); and the tap on a base's control ticks."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -75,17 +75,24 @@ class ObservedBase:
             self.animation.frame(gmap, self.base.pose(), self.path, 0)
 
 
-def control_tap(recorder: Recorder, kinematics: OmniKinematics, wheels, pose: Callable,
+def control_tap(recorder: Recorder, kinematics: OmniKinematics, wheels,
+                truth: Callable[[], Sequence[float] | None], start: Sequence[float],
                 clock: Callable[[], float]) -> Callable[[np.ndarray], None]:
-    """A `PhysicsBase.on_control`: at each control tick, the commanded and measured wheel
-    speeds, the true pose `pose()` and the odometry (the wheels' encoder angles through
-    `kinematics`, integrated from the pose at the tap's creation) go to `recorder`."""
-    odometry = Odometry(kinematics, pose(), wheels.measured()[0])
+    """A base's `on_control` (PhysicsBase, HardwareBase): at each control tick, the
+    commanded and measured wheel speeds (`wheels.measured()`), the true pose `truth()`
+    where it is known (None on a real base) and the odometry (the wheels' encoder angles
+    through `kinematics`, integrated from the pose `start`) go to `recorder`."""
+    odometry = Odometry(kinematics, start, wheels.measured()[0])
 
     def tap(command: np.ndarray) -> None:
         t = clock()
         angles, speeds = wheels.measured()
         recorder.wheels(t, command, speeds)
-        recorder.pose(t, pose(), odometry.update(angles))
+        odom = odometry.update(angles)
+        true = truth()
+        if true is None:
+            recorder.pose(t, odom)  # a real base: base_link is where odometry says
+        else:
+            recorder.pose(t, true, odom)
 
     return tap
