@@ -18,13 +18,32 @@ from tests.conftest import examples
 FUZZ = settings(max_examples=examples(10_000), suppress_health_check=[HealthCheck.too_slow])
 frame_ids = st.integers(0, 0x7FF)
 payloads = st.binary(min_size=0, max_size=8)
-# most random ids mean nothing; half the frames are real messages for node 1 with random
-# payloads of the right length (NaN, inf and huge floats included)
-addressed = st.sampled_from(sorted(MESSAGES.values(), key=lambda m: m.cmd_id)).flatmap(
-    lambda m: st.tuples(st.just((1 << 5) | m.cmd_id), st.binary(min_size=m.dlc,
-                                                                 max_size=m.dlc)))
-frames = st.lists(st.tuples(frame_ids, payloads).map(tuple) | addressed, min_size=1,
-                  max_size=12).map(lambda fs: [(fid, data, False) for fid, data in fs])
+_BY_CMD = sorted(MESSAGES.values(), key=lambda m: m.cmd_id)
+MAX_FRAMES = 12
+
+
+def frames_from(blob: bytes) -> list[tuple[int, bytes, bool]]:
+    """Up to MAX_FRAMES (id, payload, rtr) frames cut from a random byte string, as a byte
+    fuzzer would feed them. Each frame starts with a header byte: odd, a real message for
+    node 1 (the header's other bits pick it) with the next dlc bytes as its payload (NaN,
+    inf and huge floats included; fewer if the string ends); even, a random 11-bit id
+    from the next two bytes and a payload of the next (third byte mod 9) bytes. Drawing
+    one byte string is ten times cheaper for hypothesis than drawing lists of tuples."""
+    frames, i = [], 0
+    while i < len(blob) and len(frames) < MAX_FRAMES:
+        header, i = blob[i], i + 1
+        if header & 1:
+            msg = _BY_CMD[(header >> 1) % len(_BY_CMD)]
+            fid, size = (1 << 5) | msg.cmd_id, msg.dlc
+        else:
+            fid = int.from_bytes(blob[i:i + 2].ljust(2, b"\0"), "little") & 0x7FF
+            size, i = (blob[i + 2] if i + 2 < len(blob) else 0) % 9, i + 3
+        frames.append((fid, bytes(blob[i:i + size]), False))
+        i += size
+    return frames
+
+
+frames = st.binary(min_size=1, max_size=MAX_FRAMES * 12).map(frames_from)
 
 
 class Inbox(Transport):

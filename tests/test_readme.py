@@ -51,6 +51,9 @@ SHORTENED = {
     # 8 cases x 100 trials take minutes; one trial per case runs the same code
     "vrmap sweep --all --trials 100 --out out/sweep":
         ("vrmap sweep --all --trials 1 --out out/sweep", 0),
+    # resumed to two trials per case: the first is kept, only the second runs
+    "vrmap sweep --all --trials 100 --out out/sweep --resume":
+        ("vrmap sweep --all --trials 2 --out out/sweep --resume", 0),
 }
 """README example -> (what this file runs instead, its expected exit status)."""
 _PLACEHOLDER = re.compile(r"^[A-Z][A-Z0-9_]*(\.[a-z]+)?$")
