@@ -2,7 +2,8 @@
 
 Run: ``python -m benchmarks.serve [--hil]``. Starts `vrmap serve --bus slcan`, drives the
 lab with `vrmap run --bus slcan --channel <pty> --lidar <pty>,<pty>` (the real-base code
-path; with --hil, `vrmap run --hil` instead), stops the server and prints, from its
+path; with --hil, `vrmap run --hil` against `vrmap serve --bench`, the controllers on a
+bench), stops the server and prints, from its
 serve.json: how late its physics ticks ran against the wall clock (median, p99, worst),
 how often it fell more than MAX_LAG behind and re-based its clock, and the CPU it used
 (per cent of one core, and per tick against the tick's 4.17 ms budget). The load average
@@ -37,7 +38,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        serve = subprocess.Popen([sys.executable, "-m", "vrmap", "serve", "--out",
+        bench = ["--bench"] if args.hil else []
+        serve = subprocess.Popen([sys.executable, "-m", "vrmap", "serve", *bench, "--out",
                                   str(out / "serve")], cwd=ROOT, stdout=subprocess.PIPE,
                                  text=True)
         ready = json.loads(serve.stdout.readline())
