@@ -6,11 +6,12 @@ time (result.json `wall_time_s`: the navigation loop, which draws the frames), o
 command's wall time (with map.json, run.png, run.mcap and run.gif written) and of its CPU
 time (`time.process_time`, which a busy machine disturbs less than wall time).
 
-Run: python -m benchmarks.animation   (prints; not a test)
+Run: python -m benchmarks.animation [--robot FILE.urdf]   (prints; not a test)
 """
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import io
 import json
@@ -19,16 +20,18 @@ import tempfile
 import time
 from pathlib import Path
 
-from vrmap.cli import main
+from benchmarks.robotargs import robot_and_rho
+from vrmap.cli import add_description, main
 
 REPEATS = 3
 COMMAND = ["run", "--mode", "kinematic", "--world", "large"]
 
 
-def once(animate: bool) -> tuple[float, float, float, int]:
-    """(run wall s, command wall s, command CPU s, frames) of one run."""
+def once(animate: bool, robot: list[str]) -> tuple[float, float, float, int]:
+    """(run wall s, command wall s, command CPU s, frames) of one run; `robot`: the run's
+    --robot option, if any."""
     with tempfile.TemporaryDirectory() as out:
-        argv = [*COMMAND, "--out", out] + (["--animate"] if animate else [])
+        argv = [*COMMAND, *robot, "--out", out] + (["--animate"] if animate else [])
         wall, cpu = time.perf_counter(), time.process_time()
         with contextlib.redirect_stdout(io.StringIO()):
             assert main(argv) == 0
@@ -42,16 +45,22 @@ def once(animate: bool) -> tuple[float, float, float, int]:
         return result["wall_time_s"], wall, cpu, frames
 
 
-def report() -> None:
-    once(False)  # warm-up: imports, PyBullet, fonts
+def report(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.animation",
+                                     description=__doc__.splitlines()[0])
+    add_description(parser, rho=False)
+    args = parser.parse_args(argv)
+    robot_and_rho(parser, args)  # a bad description exits 2 before any run
+    robot = [] if args.robot is None else ["--robot", args.robot]
+    once(False, robot)  # warm-up: imports, PyBullet, fonts
     runs: dict[bool, list] = {False: [], True: []}
     for _ in range(REPEATS):
         for animate in (False, True):
-            runs[animate].append(once(animate))
+            runs[animate].append(once(animate, robot))
     med = {a: [statistics.median(r[i] for r in rows) for i in range(3)]
            for a, rows in runs.items()}
     frames = runs[True][0][3]
-    print(f"vrmap {' '.join(COMMAND)}: medians of {REPEATS}, {frames} GIF frames")
+    print(f"vrmap {' '.join(COMMAND + robot)}: medians of {REPEATS}, {frames} GIF frames")
     print(f"{'':18s}{'run wall s':>12s}{'command wall s':>16s}{'command CPU s':>15s}")
     for animate, label in ((False, "without --animate"), (True, "with --animate")):
         print(f"{label:18s}" + "".join(f"{v:{w}.2f}" for v, w in zip(med[animate],

@@ -1,10 +1,11 @@
 """Throughput of the batch runner (vrmap.batch) and what a large study would cost.
 
-Run: python -m benchmarks.batch [--trials N] [--noop N]
+Run: python -m benchmarks.batch [--trials N] [--noop N] [--robot FILE.urdf] [--rho R]
 
 1. Overhead: N trials that do nothing, on the local executor and on a local Dask cluster
    (2 workers each): the runner's cost per trial, ms.
-2. Sweep trials (`vrmap sweep` case 1-2, kinematic, narrow world) on 1 and 2 local workers
+2. Sweep trials (`vrmap sweep` case 1-2, kinematic, narrow world, the robot of `--robot`,
+   default the built-in omni3, planning for its rho or `--rho`) on 1 and 2 local workers
    and on a 2-worker local Dask cluster: trials per second of wall time (worker start-up
    included), and the workers' CPU seconds per trial.
 3. A 30,000-trial study at that CPU cost per trial: core-hours, and hours on this machine and
@@ -20,10 +21,11 @@ import time
 
 import numpy as np
 
+from benchmarks.robotargs import robot_and_rho
 from robot.world import load_world
 from vrmap.batch import Trial, run_batch
+from vrmap.cli import add_description
 from vrmap.commands import sweep
-from vrmap.params import Params
 
 STUDY_TRIALS = 30_000
 
@@ -32,9 +34,9 @@ def noop(settings: dict) -> dict:
     return {"i": settings["i"]}
 
 
-def sweep_trials(n: int, seed: int = 0) -> list[Trial]:
+def sweep_trials(n: int, robot: str | None, rho: float, seed: int = 0) -> list[Trial]:
+    """`n` trials of sweep case 1-2 for the robot `robot` (as given; None: the built-in)."""
     world = load_world("narrow")
-    rho = Params().rho  # the built-in robot's
     dr = float(world.extra["passage_width"]) - 2 * rho
     pairs = sweep.start_goal_pairs(world, n, seed, rho)
     out = []
@@ -43,7 +45,7 @@ def sweep_trials(n: int, seed: int = 0) -> list[Trial]:
         out.append(Trial(f"1-2-{i:04d}", {"case": "1-2", "index": i, "start": pairs[i][0],
                                           "goal": pairs[i][1], "rmin": rmin, "rth": rth,
                                           "rho": rho, "mode": "kinematic", "seed": seed,
-                                          "robot": None}))
+                                          "robot": robot}))
     return out
 
 
@@ -58,7 +60,9 @@ def main(argv: list[str] | None = None) -> None:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--trials", type=int, default=20, help="sweep trials per run")
     parser.add_argument("--noop", type=int, default=400, help="empty trials per run")
+    add_description(parser)
     args = parser.parse_args(argv)
+    robot, rho = robot_and_rho(parser, args)
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start")
 
     print(f"\n1. runner overhead, {args.noop} empty trials, 2 workers:")
@@ -71,7 +75,8 @@ def main(argv: list[str] | None = None) -> None:
               "trial (start-up included)")
 
     print(f"\n2. sweep trials (case 1-2, kinematic), {args.trials} per run:")
-    trials = sweep_trials(args.trials)
+    print(f"  {robot.summary()}; planning for rho = {rho:g} m")
+    trials = sweep_trials(args.trials, args.robot, rho)
     runs = {}
     for label, kw in (("local, 1 worker", {"workers": 1}),
                       ("local, 2 workers", {"workers": 2}),

@@ -1,12 +1,14 @@
 """Wheel-bus figures: frames per second through the stack, CAN bus load, host CPU per tick.
 
-Run: ``python -m benchmarks.bus``. Bus load counts real CAN 2.0A bits per frame with
-worst-case bit stuffing and compares the traffic of 100 Hz control of three wheels plus
+Run: ``python -m benchmarks.bus [--robot FILE.urdf]``. Bus load counts real CAN 2.0A bits
+per frame with worst-case bit stuffing and compares the traffic of 100 Hz control of the
+robot's wheels (its node ids and heartbeat period; default the built-in omni3's three) plus
 the cyclic controller messages with a 1 Mbit/s bus (goal: <= 10 %).
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import time
 import uuid
@@ -15,12 +17,15 @@ from collections import Counter
 import can
 import numpy as np
 
-from firmware_proto.controller import WheelController
-from firmware_proto.messages import MESSAGES, decode, encode
+from benchmarks.robotargs import robot_and_rho
+from firmware_proto.controller import ControllerConfig, WheelController
+from firmware_proto.messages import decode, encode
 from firmware_proto.motor import IdealMotor
 from firmware_proto.serial_framing import FrameDecoder, encode_frame
 from firmware_proto.transport import CanTransport, SerialTransport, Transport
+from robot.description import RobotDescription
 from robot.drive import BusWheels, DriveConfig, WheelDriver
+from vrmap.cli import add_description
 
 BITRATE = 1_000_000
 DT = 1 / 240
@@ -62,19 +67,22 @@ def framing_per_second(n: int = 50_000) -> float:
     return n / (time.perf_counter() - start)
 
 
-def simulate(seconds: float = 10.0) -> tuple[Counter, list[float]]:
-    """Driver + three emulated controllers on a virtual bus for `seconds` of sim time.
+def simulate(robot: RobotDescription, seconds: float = 10.0) -> tuple[Counter, list[float]]:
+    """Driver + one emulated controller per wheel of `robot` (its node ids and heartbeat
+    period) on a virtual bus for `seconds` of sim time.
 
     Returns (frames/s seen on the bus by message name and DLC, host CPU s of each
     driver.tick call).
     """
     channel = uuid.uuid4().hex
+    period = robot.settings["heartbeat_period"]
     sniffer = can.Bus(interface="virtual", channel=channel)
-    motors = [IdealMotor() for _ in range(3)]
+    motors = [IdealMotor() for _ in robot.node_ids]
     controllers = [WheelController(CanTransport(can.Bus(interface="virtual", channel=channel)),
-                                   motor, node) for node, motor in enumerate(motors)]
+                                   motor, node, ControllerConfig(heartbeat_period=period))
+                   for node, motor in zip(robot.node_ids, motors, strict=True)]
     driver = WheelDriver(CanTransport(can.Bus(interface="virtual", channel=channel)),
-                         DriveConfig())
+                         DriveConfig(node_ids=robot.node_ids, heartbeat_period=period))
     wheels = BusWheels(driver, controllers)
     now = 0.0
 
@@ -92,7 +100,7 @@ def simulate(seconds: float = 10.0) -> tuple[Counter, list[float]]:
     tick_cpu: list[float] = []
     end = now + seconds
     while now < end:
-        wheels.command(np.full(3, 5.0 * np.sin(now)))
+        wheels.command(np.full(len(motors), 5.0 * np.sin(now)))
         for motor in motors:
             motor.advance(DT)
         now += DT
@@ -111,8 +119,13 @@ def simulate(seconds: float = 10.0) -> tuple[Counter, list[float]]:
     return Counter({k: v / seconds for k, v in counts.items()}), tick_cpu
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     """Print the figures."""
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.bus",
+                                     description=__doc__.splitlines()[0])
+    add_description(parser, rho=False)
+    robot, _ = robot_and_rho(parser, parser.parse_args(argv))
+    n = len(robot.node_ids)
     tx, rx = _virtual_pair()
     print(f"virtual CAN  encode+send+recv+decode: {frames_per_second(tx, rx):9,.0f} frames/s")
     tx.close()
@@ -123,8 +136,10 @@ def main() -> None:
     print(f"serial framing alone (encode+decode): {framing_per_second():9,.0f} frames/s")
 
     seconds = 10.0
-    rates, tick_cpu = simulate(seconds)
-    print("\nbus traffic, 3 wheels, 100 Hz control (measured over 10 s of sim time):")
+    rates, tick_cpu = simulate(robot, seconds)
+    print(f"\nbus traffic, {robot.name}: {n} wheels on nodes "
+          f"{', '.join(map(str, robot.node_ids))}, 100 Hz control (measured over 10 s of sim "
+          "time):")
     total = 0.0
     for (name, dlc), rate in sorted(rates.items()):
         bits = frame_bits(dlc) * rate
@@ -133,13 +148,14 @@ def main() -> None:
               f"  {bits / 1e3:6.1f} kbit/s")
     print(f"  total {total / 1e3:.1f} kbit/s = {100 * total / BITRATE:.2f} % of 1 Mbit/s "
           f"(worst-case stuffing; goal <= 10 %)")
-    expected = 3 * (100 + 100 + 1 / MESSAGES["Heartbeat"].period) * frame_bits(8)
-    print(f"  by design: 3 x (100 Set_Input_Vel + 100 Encoder + 10 Heartbeat) x "
+    heartbeats = 1 / robot.settings["heartbeat_period"]
+    expected = n * (100 + 100 + heartbeats) * frame_bits(8)
+    print(f"  by design: {n} x (100 Set_Input_Vel + 100 Encoder + {heartbeats:g} Heartbeat) x "
           f"{frame_bits(8)} bits = {100 * expected / BITRATE:.2f} %")
     control_ticks = seconds / DriveConfig().control_period
     tick_cpu.sort()
     print(f"\nhost CPU: {1e6 * sum(tick_cpu) / control_ticks:.0f} us per 10 ms control tick "
-          f"(all driver.tick calls at 240 Hz: rx 3 encoder, tx 3 setpoints); per call "
+          f"(all driver.tick calls at 240 Hz: rx {n} encoder, tx {n} setpoints); per call "
           f"median {1e6 * statistics.median(tick_cpu):.0f} us, "
           f"p99 {1e6 * tick_cpu[int(0.99 * len(tick_cpu))]:.0f} us")
 

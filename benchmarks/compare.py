@@ -1,10 +1,11 @@
 """vrmap against the baselines a user would pick instead, side by side on the same runs.
 
 Run: python -m benchmarks.compare [--quick] [--workers N] [--executor local|dask [--address A]]
-                                  [--out DIR]
+                                  [--robot FILE.urdf] [--rho R] [--out DIR]
 
 Every contender drives the same simulated robot (KinematicBase: PyBullet rays, the robot
-placed at each target) in the same worlds, from the same seeded start/goal pairs, with the
+placed at each target; `--robot`, default the built-in omni3) in the same worlds, from the
+same seeded start/goal pairs drawn for its rho (`--rho`, default the robot's), with the
 same sensor noise seed per pair. Prints the tables and writes DIR/results.md, the summary
 DIR/results.json and the per-run records DIR/results-runs.csv (DIR: benchmarks/).
 """
@@ -23,12 +24,15 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pybullet
 
 from benchmarks import contenders as C
 from benchmarks.pairs import END_MARGIN, PASSAGE_MARGIN, WORLDS, Pair, WorldSpec, make_pairs
 from benchmarks.report import goal_table, paired_table, results_json, summary_table
+from benchmarks.robotargs import robot_and_rho
+from robot.bullet import p
+from robot.description import RobotDescription, load_robot
 from vrmap.batch import EXECUTORS, Trial, run_batch, worker_cache
+from vrmap.cli import add_description
 from vrmap.errors import SettingError
 
 HERE = Path(__file__).resolve().parent
@@ -39,17 +43,20 @@ SPECS = {w.key: w for w in WORLDS}
 
 
 def _pairs_task(settings: dict) -> dict:
-    return {"pairs": [dataclasses.asdict(p)
-                      for p in make_pairs(SPECS[settings["world"]], settings["count"])]}
+    pairs = make_pairs(SPECS[settings["world"]], settings["count"], settings["rho"])
+    return {"pairs": [dataclasses.asdict(p) for p in pairs]}
 
 
 def _run_task(settings: dict) -> dict:
-    """One run in a worker; the worker keeps one simulator per world between runs."""
+    """One run in a worker; the worker keeps one simulator per world and robot between runs.
+    settings: world, pair, contender, robot (as given; None: the built-in), rho."""
     ws, pair = SPECS[settings["world"]], _pair(settings["pair"])
     setups = worker_cache()
-    if ws.key not in setups:
-        setups[ws.key] = C.Setup(ws.key, ws.load(), pair.start)
-    return C.run(setups[ws.key], pair, settings["contender"]).to_dict()
+    key = (ws.key, settings["robot"], settings["rho"])
+    if key not in setups:
+        setups[key] = C.Setup(ws.key, ws.load(), pair.start, load_robot(settings["robot"]),
+                              settings["rho"])
+    return C.run(setups[key], pair, settings["contender"]).to_dict()
 
 
 def _pair(d: dict) -> Pair:
@@ -82,11 +89,11 @@ def machine() -> list[str]:
     return [
         f"- machine: {os.cpu_count()} CPUs (nproc), {model}, {platform.platform()}",
         f"- python {platform.python_version()}, numpy {np.__version__}, "
-        f"pybullet API {pybullet.getAPIVersion()}",
+        f"pybullet API {p.getAPIVersion()}",
     ]
 
 
-def notes(worlds: list[WorldSpec], count: int) -> str:
+def notes(worlds: list[WorldSpec], count: int, robot: RobotDescription, rho: float) -> str:
     """The method section of results.md."""
     listed = ", ".join(
         f"`{w.key}` (`{w.spec}`" + (f", {w.cell_size} m/cell)" if w.cell_size else ")")
@@ -96,15 +103,20 @@ def notes(worlds: list[WorldSpec], count: int) -> str:
         f" In `{w.key}` pairs are restricted to an optimum of {w.min_path:g}-{w.max_path:g} m "
         f"(goal drawn among cells an 8-connected wavefront from the start reaches within "
         f"{w.max_path:g} m), so runs finish." for w in maze)
+    scanners = ", ".join(f"{s.link}: {s.samples} beams, {s.max_range:g} m, σ = {100 * s.noise:g} cm"
+                         for s in robot.scanners)
+    headings = len(robot.scan_headings())
+    turns = (f"; it turns on the spot through {headings} headings at every scan, its scanners "
+             "not seeing all around" if headings > 1 else "")
     return f"""## Method
 
 - Worlds: {listed}.
 - {count} seeded start/goal pairs per world: both ends free for a disk of rho + {END_MARGIN} m
-  (rho = 0.24 m; a 5 cm grid may grow an obstacle by one cell more than rho), connected for
+  (rho = {rho:g} m; a 5 cm grid may grow an obstacle by one cell more than rho), connected for
   rho + {PASSAGE_MARGIN} m (so no pair hinges on a C-space passage a few mm wide), optimum
   (for rho) at least 2 m.{restricted}
-- Same robot, sensor and noise seed for every contender on a pair: the simulator's two 240°
-  LRFs (1334 beams, 4 m, σ = 1 cm), KinematicBase (the robot is placed at each target).
+- Same robot, sensor and noise seed for every contender on a pair: {robot.summary()};
+  {scanners}; KinematicBase (the robot is placed at each target{turns}).
 - Contenders: `vrmap` = Params() (rmin 0.3, rmax 4.0, rth 0.04) with the default planner,
   `frontier` (global search optimistic only about space no cell has seen, around the walls
   the scans showed; docs/method.md); `vrmap-rtastar` = the same map with the paper's RTA*
@@ -119,7 +131,8 @@ def notes(worlds: list[WorldSpec], count: int) -> str:
 - Budgets: {C.MOVE_BUDGET} moves (graph maps: node moves; D* Lite: legs) and
   {C.CPU_BUDGET_S:g} s planning CPU per run; a budget-out is a failure (`step_limit`,
   `budget`). A run succeeds when it reaches the goal and the driven track keeps the robot's
-  0.21 m disk clear of the true obstacles (else `collision`).
+  {robot.footprint_radius:.3f} m disk (its footprint radius) clear of the true obstacles
+  (else `collision`).
 - moves: vrmap node moves; D* Lite rescans (= legs, each followed by a plan repair);
   optimum: path legs. moves and path / optimum are over successful runs; CPU, CPU per move,
   map elements and memory over all runs.
@@ -149,10 +162,12 @@ def main(argv: list[str] | None = None) -> None:
                         help="worker processes (default: number of cores)")
     parser.add_argument("--executor", choices=EXECUTORS, default="local")
     parser.add_argument("--address", help="dask: the scheduler to join (tcp://HOST:PORT)")
+    add_description(parser)
     parser.add_argument("--out", type=Path, default=HERE,
                         help="directory for results.md, results.json and results-runs.csv "
                              "(default benchmarks/)")
     args = parser.parse_args(argv)
+    robot, rho = robot_and_rho(parser, args)
     out_dir = args.out
     setting = QUICK if args.quick else FULL
     worlds = [w for w in WORLDS if w.key in setting["worlds"]]
@@ -164,14 +179,15 @@ def main(argv: list[str] | None = None) -> None:
         if w.max_path != float("inf"):
             print(f"{w.key}: pairs restricted to an optimum of {w.min_path:g}-{w.max_path:g} m "
                   "so runs finish", flush=True)
-    drawn = _batch(_pairs_task, [Trial(w.key, {"world": w.key, "count": setting["pairs"]})
-                                 for w in worlds], args, "pairs")
+    drawn = _batch(_pairs_task, [Trial(w.key, {"world": w.key, "count": setting["pairs"],
+                                               "rho": rho}) for w in worlds], args, "pairs")
     if len(drawn) != len(worlds):
         sys.exit("python -m benchmarks.compare: drawing pairs failed (above)")
     pairs = {w.key: [_pair(p) for p in d["pairs"]] for w, d in zip(worlds, drawn, strict=True)}
     print(f"pairs drawn in {time.perf_counter() - t0:.0f} s", flush=True)
     tasks = [Trial(f"{w.key}-{p.index:03d}-{n}", {"world": w.key, "pair": dataclasses.asdict(p),
-                                                  "contender": n})
+                                                  "contender": n, "robot": args.robot,
+                                                  "rho": rho})
              for w in worlds for p in pairs[w.key] for n in names]
     records = [C.Record(**r) for r in _batch(_run_task, tasks, args, "runs")]
     records.sort(key=lambda r: (r.world, r.pair, names.index(r.contender)))
@@ -180,7 +196,8 @@ def main(argv: list[str] | None = None) -> None:
     table = summary_table(records, keys, names)
     paired = paired_table(records, keys)
     paired_paper = paired_table(records, keys, a="vrmap-rtastar")
-    summary = results_json(records, keys, names)
+    summary = {"robot": {"name": robot.name, "urdf": robot.source, "rho": rho},
+               **results_json(records, keys, names)}
     goals = goal_table(summary)
     print(table, "\n", goals, "\n", paired, "\n", paired_paper, sep="\n")
     text = "\n".join([
@@ -188,6 +205,7 @@ def main(argv: list[str] | None = None) -> None:
         "",
         f"- command: `{command.strip()}` ({args.workers or os.cpu_count()} workers, "
         f"{args.executor}), {wall / 60:.1f} min wall",
+        f"- robot: {robot.summary()}; planning for rho = {rho:g} m",
         f"- date: {started:%Y-%m-%d %H:%M} UTC",
         *machine(),
         "",
@@ -208,7 +226,7 @@ def main(argv: list[str] | None = None) -> None:
         "",
         paired_paper,
         "",
-        notes(worlds, setting["pairs"]),
+        notes(worlds, setting["pairs"], robot, rho),
     ])
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "results.md").write_text(text)

@@ -2,8 +2,11 @@
 
 All robot contenders drive a KinematicBase (PyBullet rays, robot placed at each target)
 through a MeteredBase, so the simulator's ray casting is excluded from their CPU figures.
-A run succeeds when it reaches the goal and its driven track keeps the robot's disk
-(the built-in robot's footprint radius) clear of every obstacle and wall of the true world.
+The robot is a RobotDescription (README "Your robot"): its scanners scan, and every
+contender plans for the same rho (graph maps: Params.rho; D* Lite: its grid's obstacle
+growth; optimum: the C-space). A run succeeds when it reaches the goal and its driven track
+keeps the robot's disk (its footprint radius) clear of every obstacle and wall of the true
+world.
 """
 
 from __future__ import annotations
@@ -22,16 +25,13 @@ from benchmarks.metered import BudgetExceeded, MeteredBase
 from benchmarks.occupancy import OccupancyGrid
 from benchmarks.pairs import Pair
 from robot.bases import KinematicBase
-from robot.description import load_robot
+from robot.description import RobotDescription
 from robot.lidar import Lidar
 from robot.sim import Simulator
 from robot.world import World
 from vrmap.graphmap import GraphMap
 from vrmap.navigator import Navigator
 from vrmap.params import Params, RunSettings
-
-ROBOT_RADIUS = load_robot().footprint_radius
-"""The built-in robot's footprint radius, m."""
 
 MOVE_BUDGET = 1000
 """Moves (vrmap: node moves; D* Lite: legs) a run may use."""
@@ -43,14 +43,15 @@ LEG_M = 0.5
 """D* Lite drives this far along its plan between rescans, m."""
 
 CONTENDERS = {
-    "vrmap": (Params(), "frontier"),
+    "vrmap": (Params(), "frontier"),  # rho: replaced by the run's
     "vrmap-rtastar": (Params(), "rtastar"),
     "uniform-0.3": (Params(rmin=0.3, rmax=0.3), "rtastar"),
     "uniform-1.2": (Params(rmin=1.2, rmax=1.2), "rtastar"),
     "dstar-lite": None,
     "optimum": None,
 }
-"""Contender name -> (vrmap Params, planner) for graph-map contenders, or None."""
+"""Contender name -> (vrmap Params, planner) for graph-map contenders, or None. Each run
+plans with its own rho in place of these Params' default."""
 
 
 @dataclass
@@ -85,12 +86,16 @@ class Record:
 
 
 class Setup:
-    """A world with its simulator and lidar, reused across runs (pose and noise seed reset)."""
+    """A world with the robot's simulator and lidar, reused across runs (pose and noise seed
+    reset); every contender plans for C-space radius `rho`, m."""
 
-    def __init__(self, key: str, world: World, start) -> None:
+    def __init__(self, key: str, world: World, start, robot: RobotDescription,
+                 rho: float) -> None:
         self.key = key
         self.world = world
-        self.sim = Simulator(world, start=start)
+        self.robot = robot
+        self.rho = rho
+        self.sim = Simulator(world, start=start, robot=robot)
         self.lidar = Lidar(self.sim)
         xmin, ymin, xmax, ymax = world.bounds
         self.walls = shapely.box(xmin, ymin, xmax, ymax).exterior
@@ -117,14 +122,15 @@ def run(setup: Setup, pair: Pair, name: str) -> Record:
     base = MeteredBase(setup.base(pair), CPU_BUDGET_S)
     spec = CONTENDERS[name]
     if spec is None:
-        grid = OccupancyGrid(setup.world.bounds, GRID_CELL, Params().rho, ROBOT_RADIUS)
+        grid = OccupancyGrid(setup.world.bounds, GRID_CELL, setup.rho,
+                             setup.robot.footprint_radius)
         nav = GridNavigator(base, grid, LEG_M, MOVE_BUDGET)
 
         def size():
             return grid.cells, deep_sizeof(grid, nav.planner), None
     else:
         params, planner = spec
-        gmap = GraphMap(params)
+        gmap = GraphMap(dataclasses.replace(params, rho=setup.rho))
         nav = Navigator(base, gmap, RunSettings(max_moves=MOVE_BUDGET, planner=planner))
 
         def size():
@@ -137,7 +143,7 @@ def run(setup: Setup, pair: Pair, name: str) -> Record:
     cpu = base.planning_s()
     moves = base.moves if spec is not None else nav.legs
     clearance = setup.clearance(base.track)
-    if status == "reached" and clearance < ROBOT_RADIUS:
+    if status == "reached" and clearance < setup.robot.footprint_radius:
         status = "collision"
     return Record(setup.key, pair.index, name, status, moves, base.travelled_m,
                   pair.optimum, cpu, *size(), clearance)
@@ -154,7 +160,7 @@ def _graph_bytes(gmap: GraphMap) -> int:
 def _optimum(setup: Setup, pair: Pair) -> Record:
     """World.shortest_path on the known map (its C-space built beforehand); elements: vertices
     of the C-obstacle polygons, memory: 16 bytes per vertex."""
-    rho = Params().rho
+    rho = setup.rho
     world = setup.world
     world.shortest_path(pair.start, pair.start, rho)  # builds and caches C-free space
     t = time.process_time()

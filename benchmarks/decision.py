@@ -1,10 +1,11 @@
 """Decision time per node visit (free distance, cell, nodes, links, RTA*) on growing maps.
 
-    python -m benchmarks.decision [--seed N] [--repeat N] [--robot FILE.urdf]
+    python -m benchmarks.decision [--seed N] [--repeat N] [--robot FILE.urdf] [--rho R]
 
 Scans come from the exact planar ray caster with the robot's scanners (the built-in robot's:
 1334 beams, two 240-degree scanners at 0.36 degrees; a robot that looks around merges the
-scans of its headings) and are not timed; rho is the robot's; m = 1000 directions. Worlds:
+scans of its headings) and are not timed; rho is the robot's unless --rho; m = 1000
+directions. Worlds:
 the built-in lab, and cluttered 20 x 20 m and 100 x 100 m rooms with the same obstacle
 density. Each world runs --repeat times (the same run each time), because single timings on
 a shared machine are noisy.
@@ -25,7 +26,9 @@ from importlib import resources
 import numpy as np
 import shapely
 
-from robot.description import RobotDescription, load_robot
+from benchmarks.robotargs import robot_and_rho
+from robot.description import RobotDescription
+from vrmap.cli import add_description
 from vrmap.graphmap import GraphMap
 from vrmap.navigator import Navigator
 from vrmap.params import Params, RunSettings
@@ -49,10 +52,10 @@ def lab():
             tuple(w["start"]), tuple(w["goal"]))
 
 
-def decision_times(world, max_moves: int, seed: int,
-                   robot: RobotDescription) -> tuple[np.ndarray, dict]:
+def decision_times(world, max_moves: int, seed: int, robot: RobotDescription,
+                   rho: float) -> tuple[np.ndarray, dict]:
     obstacles, bounds, start, goal = world
-    gmap = GraphMap(Params(rho=robot.rho))
+    gmap = GraphMap(Params(rho=rho))
     base = PlanarBase(obstacles, bounds, start, noise=0.01, seed=seed,
                       layout=BeamLayout.of(robot))
     result = Navigator(base, gmap, RunSettings(max_moves=max_moves)).run(goal)
@@ -61,22 +64,24 @@ def decision_times(world, max_moves: int, seed: int,
         "links": result.links, "max_links": result.max_links_per_node}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.decision",
+                                 description=__doc__.split("\n")[0])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--robot", help="the robot's URDF (default: the built-in omni3)")
-    args = ap.parse_args()
-    robot = load_robot(args.robot)
-    print(robot.summary())
+    add_description(ap)
+    args = ap.parse_args(argv)
+    robot, rho = robot_and_rho(ap, args)
+    print(f"{robot.summary()}; planning for rho = {rho:g} m")
     worlds = {"lab 6 x 2.4 m": (lab(), 500), "cluttered 20 x 20 m": (cluttered(20, args.seed), 600),
               "cluttered 100 x 100 m": (cluttered(100, args.seed), 1500)}
-    decision_times(worlds["lab 6 x 2.4 m"][0], 500, args.seed, robot)  # warm-up, not measured
+    decision_times(worlds["lab 6 x 2.4 m"][0], 500, args.seed, robot, rho)  # warm-up
     medians = {}
     print(f"{'world':24s} {'visits':>6s} {'median ms':>9s} {'p99 ms':>7s} {'p99 mid':>7s} "
           f"{'max ms':>7s}  run")
     for name, (world, budget) in worlds.items():
-        runs = [decision_times(world, budget, args.seed, robot) for _ in range(args.repeat)]
+        runs = [decision_times(world, budget, args.seed, robot, rho)
+                for _ in range(args.repeat)]
         ms, info = np.concatenate([r[0] for r in runs]), runs[0][1]
         medians[name] = float(np.median(ms))
         # the VM sometimes stalls a process for 10-60 ms; the median over the repeats of

@@ -46,8 +46,7 @@ class OccupancyGrid:
     around the robot's position marked FREE at each scan (the robot stands there), m.
     """
 
-    def __init__(self, bounds, cell: float = 0.05, rho: float = 0.24,
-                 footprint: float = 0.21) -> None:
+    def __init__(self, bounds, cell: float, rho: float, footprint: float) -> None:
         self.xmin, self.ymin, xmax, ymax = map(float, bounds)
         self.cell = float(cell)
         kernel = disk_offsets(rho, cell, to_square=True)

@@ -1,9 +1,10 @@
 """Does `vrmap serve` hold real time? A lab run through it, host in another process.
 
-Run: ``python -m benchmarks.serve [--hil]``. Starts `vrmap serve --bus slcan`, drives the
-lab with `vrmap run --bus slcan --channel <pty> --lidar <pty>,<pty>` (the real-base code
-path; with --hil, `vrmap run --hil` against `vrmap serve --bench`, the controllers on a
-bench), stops the server and prints, from its
+Run: ``python -m benchmarks.serve [--hil] [--robot FILE.urdf]``. Starts `vrmap serve --bus
+slcan` (the robot of `--robot`, default the built-in omni3), drives the lab with `vrmap run
+--bus slcan --channel <pty> --lidar <pty>,...` (the same robot; the real-base code path;
+with --hil, `vrmap run --hil` against `vrmap serve --bench`, the controllers on a bench),
+stops the server and prints, from its
 serve.json: how late its physics ticks ran against the wall clock (median, p99, worst),
 how often it fell more than MAX_LAG behind and re-based its clock, and the CPU it used
 (per cent of one core, and per tick against the tick's 4.17 ms budget). The load average
@@ -24,7 +25,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from benchmarks.robotargs import robot_and_rho
 from robot.sim import DT, MAX_LAG
+from vrmap.cli import add_description
 
 ROOT = Path(__file__).resolve().parents[1]
 SILENCE_LIMIT = 0.3
@@ -35,18 +38,22 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.serve",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--hil", action="store_true", help="the host runs vrmap run --hil")
+    add_description(parser, rho=False)
     args = parser.parse_args(argv)
+    description, _ = robot_and_rho(parser, args)  # a bad one exits 2 here, not in a child
+    robot = [] if args.robot is None else ["--robot", str(description.path.resolve())]
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         bench = ["--bench"] if args.hil else []
-        serve = subprocess.Popen([sys.executable, "-m", "vrmap", "serve", *bench, "--out",
+        serve = subprocess.Popen([sys.executable, "-m", "vrmap", "serve", *robot, *bench,
+                                  "--out",
                                   str(out / "serve")], cwd=ROOT, stdout=subprocess.PIPE,
                                  text=True)
         ready = json.loads(serve.stdout.readline())
         host = ["--hil"] if args.hil else ["--lidar", ",".join(ready["lidar"])]
         load = os.getloadavg()
         wall = time.monotonic()
-        subprocess.run([sys.executable, "-m", "vrmap", "run", "--bus", "slcan",
+        subprocess.run([sys.executable, "-m", "vrmap", "run", *robot, "--bus", "slcan",
                               "--channel", ready["channel"], *host, "--out", str(out / "run")],
                              cwd=ROOT, capture_output=True, text=True)
         wall = time.monotonic() - wall

@@ -1,10 +1,13 @@
 """Simulator figures: twist tracking, a 2 m move, physics real-time factor, scan time.
 
-Run: python -m benchmarks.sim   (prints; not a test)
+Run: python -m benchmarks.sim [--robot FILE.urdf]   (prints; not a test)
+
+The robot is the built-in omni3 unless `--robot` names another (README "Your robot").
 """
 
 from __future__ import annotations
 
+import argparse
 import math
 import statistics
 import time
@@ -12,11 +15,14 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from benchmarks.robotargs import robot_and_rho
 from robot.bases import DirectWheels, PhysicsBase
+from robot.description import RobotDescription
 from robot.kinematics import OmniKinematics, world_to_body
 from robot.lidar import Lidar
 from robot.sim import DT, Simulator
 from robot.world import load_world
+from vrmap.cli import add_description
 
 SCAN_WORLDS = [
     ("lab", {}),
@@ -36,13 +42,13 @@ LAB_TOUR = [
 """Free straight legs through the lab world (m, map)."""
 
 
-def tracking() -> None:
+def tracking(robot: RobotDescription) -> None:
     """Relative error of the body twist averaged over 3 s after 1 s of spin-up."""
     floor = SimpleNamespace(
         name="floor", bounds=(0, 0, 12, 12), obstacles=[], grid=None, start=(6.0, 6.0)
     )
     for twist in ([0.3, 0, 0], [0, 0.3, 0], [0, 0, 1.0], [0.2, -0.15, 0.5]):
-        with Simulator(floor) as sim:
+        with Simulator(floor, robot=robot) as sim:
             DirectWheels.for_sim(sim).command(OmniKinematics(sim.geometry).inverse(twist))
             for _ in range(240):
                 sim.step()
@@ -55,7 +61,7 @@ def tracking() -> None:
             print(
                 f"  twist {twist}: achieved {np.round(mean, 5).tolist()}, error {100 * err:.3f} %"
             )
-    with Simulator(floor) as sim:
+    with Simulator(floor, robot=robot) as sim:
         result = PhysicsBase(sim, Lidar(sim), DirectWheels.for_sim(sim)).move_to(8.0, 6.0)
         x, y, yaw = result.pose
         print(
@@ -64,9 +70,9 @@ def tracking() -> None:
         )
 
 
-def real_time_factor() -> None:
+def real_time_factor(robot: RobotDescription) -> None:
     """Simulated over wall time while PhysicsBase drives a tour of the lab (no scans)."""
-    with Simulator(load_world("lab")) as sim:
+    with Simulator(load_world("lab"), robot=robot) as sim:
         base = PhysicsBase(sim, Lidar(sim), DirectWheels.for_sim(sim))
         t0, s0 = time.perf_counter(), sim.time
         worst = 0.0
@@ -114,14 +120,14 @@ def free_points(world, clearance: float, count: int, rng: np.random.Generator) -
     )
 
 
-def scan_times(scans: int = 200, poses: int = 20) -> None:
-    """Median time of Lidar.scan() over `scans` scans at `poses` random free poses."""
+def scan_times(robot: RobotDescription, rho: float, scans: int = 200, poses: int = 20) -> None:
+    """Median time of Lidar.scan() over `scans` scans at `poses` random poses free for rho."""
     rng = np.random.default_rng(0)
     for spec, kwargs in SCAN_WORLDS:
         world = load_world(spec, **kwargs)
-        points = free_points(world, 0.3, poses, rng)
+        points = free_points(world, rho, poses, rng)
         t0 = time.perf_counter()
-        sim = Simulator(world, start=tuple(points[0]))
+        sim = Simulator(world, start=tuple(points[0]), robot=robot)
         build = time.perf_counter() - t0
         lidar = Lidar(sim)
         times, hits = [], 0
@@ -141,13 +147,18 @@ def scan_times(scans: int = 200, poses: int = 20) -> None:
         )
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.sim",
+                                     description=__doc__.splitlines()[0])
+    add_description(parser, rho=False)
+    robot, rho = robot_and_rho(parser, parser.parse_args(argv))
+    print(robot.summary())
     print("twist tracking (physics, open floor):")
-    tracking()
+    tracking(robot)
     print("physics real-time factor (headless):")
-    real_time_factor()
+    real_time_factor(robot)
     print("scan time:")
-    scan_times()
+    scan_times(robot, rho)
 
 
 if __name__ == "__main__":

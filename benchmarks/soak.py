@@ -1,6 +1,6 @@
 """Long runs: many trials with random goals on `large`, all growing one map.
 
-    python -m benchmarks.soak [--trials 50] [--seed 0] [--robot FILE.urdf]
+    python -m benchmarks.soak [--trials 50] [--seed 0] [--robot FILE.urdf] [--rho R]
                               [--planner frontier|rtastar] [--out benchmarks/soak.png]
 
 Kinematic mode (PyBullet ray casting, the robot placed at each node). Per trial it prints
@@ -25,9 +25,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from benchmarks.robotargs import robot_and_rho  # noqa: E402
 from robot.assembly import BaseOptions, open_base  # noqa: E402
-from robot.description import load_robot  # noqa: E402
 from robot.world import load_world  # noqa: E402
+from vrmap.cli import add_description  # noqa: E402
 from vrmap.graphmap import GraphMap  # noqa: E402
 from vrmap.navigator import Navigator  # noqa: E402
 from vrmap.params import PLANNERS, Params, RunSettings  # noqa: E402
@@ -44,19 +45,20 @@ def free_points(world, n: int, rng, rho: float) -> list[tuple[float, float]]:
     return out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.soak",
+                                 description=__doc__.split("\n")[0])
     ap.add_argument("--trials", type=int, default=50)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--robot", help="the robot's URDF (default: the built-in omni3)")
+    add_description(ap)
     ap.add_argument("--planner", choices=PLANNERS, default=PLANNERS[0])
     ap.add_argument("--out", default="benchmarks/soak.png")
-    args = ap.parse_args()
-    robot = load_robot(args.robot)
+    args = ap.parse_args(argv)
+    robot, rho = robot_and_rho(ap, args)
     world = load_world("large")
     rng = np.random.default_rng(args.seed)
-    goals = free_points(world, args.trials, rng, robot.rho)
-    gmap = GraphMap(Params(rho=robot.rho))
+    goals = free_points(world, args.trials, rng, rho)
+    gmap = GraphMap(Params(rho=rho))
     expansions: list[float] = []
     expand = gmap.expand
 

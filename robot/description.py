@@ -40,8 +40,18 @@ import shapely
 from firmware_proto.messages import MAX_NODE_ID
 from vrmap.errors import FileFormatError
 
-DEFAULT_URDF = Path(str(importlib.resources.files("urdf") / "omni3.urdf"))
-"""The built-in robot (package data)."""
+BUNDLED = ("omni3", "quad4")
+"""The example robots shipped as package data (`urdf/NAME.urdf`); a command takes the name
+in place of a file. The first is the built-in robot, every command's default."""
+
+
+def bundled_urdf(name: str) -> Path:
+    """The URDF of the bundled robot `name` (one of BUNDLED)."""
+    return Path(str(importlib.resources.files("urdf") / f"{name}.urdf"))
+
+
+DEFAULT_URDF = bundled_urdf(BUNDLED[0])
+"""The built-in robot's URDF."""
 
 SETTINGS = {
     "clearance": (0.03, "m added to the footprint radius for C-space: rho"),
@@ -131,9 +141,11 @@ class Body:
 
 @dataclass(frozen=True)
 class RobotDescription:
-    """A robot: see the module docstring. `path` is the URDF read."""
+    """A robot: see the module docstring. `path` is the URDF read; `source` the robot as a
+    user names it: a bundled name (BUNDLED), or the path as given."""
 
     path: Path
+    source: str
     name: str
     body_link: str
     footprint: shapely.Geometry
@@ -196,20 +208,21 @@ class RobotDescription:
 
 
 @functools.cache
-def _cached(path: str, mtime_ns: int) -> RobotDescription:
-    return _Parser(path).robot()
+def _cached(path: str, source: str, mtime_ns: int) -> RobotDescription:
+    return _Parser(path, source).robot()
 
 
-def load_robot(path: Path | str | None = None) -> RobotDescription:
-    """The robot described by the URDF at `path` (default: the built-in omni3). Raises
-    RobotError (naming `path` as given) for a file that is missing, malformed or breaks
-    the convention."""
-    path = str(path) if path is not None else str(DEFAULT_URDF)
+def load_robot(spec: Path | str | None = None) -> RobotDescription:
+    """The robot `spec` names: a bundled name (BUNDLED) or a URDF file; None: the built-in
+    robot. Raises RobotError (naming the file as given) for a file that is missing,
+    malformed or breaks the convention."""
+    source = str(spec) if spec is not None else BUNDLED[0]
+    path = str(bundled_urdf(source)) if source in BUNDLED else source
     try:
         mtime = Path(path).stat().st_mtime_ns
     except OSError as exc:
         raise RobotError(path, "file", exc.strerror or "cannot be read") from None
-    return _cached(path, mtime)
+    return _cached(path, source, mtime)
 
 
 def rpy_matrix(rpy) -> np.ndarray:
@@ -238,9 +251,10 @@ def _transform(xyz, rpy) -> np.ndarray:
 class _Parser:
     """One URDF file read into a RobotDescription; every error names the file."""
 
-    def __init__(self, path: str) -> None:
+    def __init__(self, path: str, source: str) -> None:
         self.path = path
         """As given: errors name it so (the command line finds the flag that gave it)."""
+        self.source = source
         try:
             self.root = ET.parse(path).getroot()
         except ET.ParseError as exc:
@@ -328,8 +342,8 @@ class _Parser:
         wheels = self._wheels()
         radius = float(np.max(np.hypot(*shapely.get_coordinates(footprint).T)))
         return RobotDescription(
-            path=Path(self.path), name=self.root.get("name") or Path(self.path).stem,
-            body_link=self.body,
+            path=Path(self.path), source=self.source,
+            name=self.root.get("name") or Path(self.path).stem, body_link=self.body,
             footprint=footprint, footprint_radius=radius, wheels=wheels,
             scanners=self._scanners(), can_channel=self._can_channel(),
             body=self._rigid_body({w.joint for w in wheels}), settings=settings)

@@ -7,25 +7,26 @@ import time
 
 import numpy as np
 import pytest
+import shapely
 
-from benchmarks.contenders import Setup, run
+from benchmarks.contenders import GRID_CELL, Setup, run
 from benchmarks.dstar_lite import DIAGONAL, INF, STRAIGHT, DStarLite, directions
 from benchmarks.metered import BudgetExceeded, MeteredBase
 from benchmarks.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from benchmarks.pairs import Pair
 from robot.description import load_robot
-from robot.world import load_world
+from robot.world import World, load_world
 from vrmap.base import MoveResult
 from vrmap.params import Params
 from vrmap.scan import Scan
 
-ROBOT_RADIUS = load_robot().footprint_radius
+ROBOT = load_robot()
 
 
 @pytest.fixture(scope="module")
 def lab_setup():
     world = load_world("lab")
-    setup = Setup("lab", world, world.start)
+    setup = Setup("lab", world, world.start, ROBOT, ROBOT.rho)
     yield setup
     setup.sim.close()
 
@@ -37,10 +38,30 @@ def test_each_baseline_reaches_the_lab_goal_without_touching_an_obstacle(lab_set
     pair = Pair(0, world.start, world.goal, optimum, seed=1)
     record = run(lab_setup, pair, name)
     assert record.status == "reached", record
-    assert record.clearance_m >= ROBOT_RADIUS
+    assert record.clearance_m >= ROBOT.footprint_radius
     assert record.path_m >= optimum - 1e-6
     assert record.cpu_s > 0 and record.elements > 0 and record.memory_b > 0
     assert (record.max_links is None) == (name == "dstar-lite")
+
+
+@pytest.mark.parametrize("name", ["dstar-lite", "optimum", "vrmap-rtastar"])
+def test_every_contender_plans_for_the_robots_rho(name):
+    """quad4 scans with its one 270 deg scanner, and every contender keeps its track rho
+    (0.40 m here, wider than any default) from the wall it must pass, less a grid cell's
+    corner for D* Lite's string-pulled legs between cell centres."""
+    robot, rho = load_robot("quad4"), 0.40
+    world = World(name="room", bounds=(0.0, 0.0, 5.0, 3.0), source="test",
+                  obstacles=[shapely.box(2.2, 0.0, 2.8, 1.6)], start=(0.8, 0.8), goal=(4.2, 0.8))
+    setup = Setup("room", world, world.start, robot, rho)
+    try:
+        optimum, _ = world.shortest_path(world.start, world.goal, rho)
+        record = run(setup, Pair(0, world.start, world.goal, optimum, seed=1), name)
+    finally:
+        setup.sim.close()
+    assert record.status == "reached", record
+    slack = GRID_CELL * math.sqrt(0.5) if name == "dstar-lite" else 1e-6
+    assert record.clearance_m >= rho - slack
+    assert record.path_m >= optimum - 1e-6
 
 
 def _grid(rows: int, cols: int, density: float, rng: random.Random) -> bytearray:
@@ -133,7 +154,7 @@ def _wall_scan(x_wall: float, origin=(1.0, 1.0), n: int = 181) -> Scan:
 
 
 def test_occupancy_grid_marks_beams_free_hits_occupied_and_grows_them_by_rho():
-    grid = OccupancyGrid((0, 0, 4, 3), cell=0.05, rho=0.24, footprint=ROBOT_RADIUS)
+    grid = OccupancyGrid((0, 0, 4, 3), cell=0.05, rho=0.24, footprint=0.21)
     changed = grid.integrate(_wall_scan(2.0), (1.0, 1.0))
     assert grid.state[grid.index((2.01, 1.0))] == OCCUPIED
     assert grid.state[grid.index((1.5, 1.0))] == FREE
@@ -141,7 +162,7 @@ def test_occupancy_grid_marks_beams_free_hits_occupied_and_grows_them_by_rho():
     assert grid.blocked[grid.index((1.78, 1.0))] == 1  # within rho of the wall's cells
     assert grid.blocked[grid.index((1.70, 1.0))] == 0
     assert set(changed.tolist()) == set(np.flatnonzero(grid.blocked).tolist()) - set(
-        np.flatnonzero(OccupancyGrid((0, 0, 4, 3)).blocked).tolist())
+        np.flatnonzero(OccupancyGrid((0, 0, 4, 3), 0.05, 0.24, 0.21).blocked).tolist())
     assert grid.integrate(_wall_scan(2.0), (1.0, 1.0)).size == 0  # nothing new the second time
 
 

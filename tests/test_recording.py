@@ -31,6 +31,7 @@ from vrmap.scan import Scan
 ROOT = Path(__file__).resolve().parents[1]
 LASERS = ("laser_front", "laser_back")
 LASER_POSES = np.array([(0.12, 0.0, 0.0), (-0.12, 0.0, math.pi)])
+RADIUS = 0.29
 
 
 def vrmap(*args):
@@ -78,7 +79,7 @@ def synthetic_scan(robot_yaw: float, n: int = 9) -> Scan:
 
 def test_scans_land_in_their_scanner_frames_with_rep117_ranges():
     buf = io.BytesIO()
-    recorder = Recorder(buf, LASERS, LASER_POSES)
+    recorder = Recorder(buf, LASERS, LASER_POSES, RADIUS)
     recorder.pose(1.5, (1.0, 2.0, math.pi / 2))
     recorder.scan(1.5, synthetic_scan(math.pi / 2), (1.0, 2.0, math.pi / 2))
     recorder.close()
@@ -113,7 +114,7 @@ def test_every_beam_keeps_its_map_direction(robot_yaw, laser_yaw, n):
     scan = Scan(origins=np.zeros((n, 2)), angles=angles, ranges=np.ones(n),
                 hits=np.ones(n, bool), sensor=np.zeros(n, int), max_range=4.0)
     buf = io.BytesIO()
-    recorder = Recorder(buf, ("laser",), np.array([(0.0, 0.0, laser_yaw)]))
+    recorder = Recorder(buf, ("laser",), np.array([(0.0, 0.0, laser_yaw)]), RADIUS)
     recorder.scan(0.0, scan, (0.0, 0.0, robot_yaw))
     recorder.close()
     buf.seek(0)
@@ -125,7 +126,7 @@ def test_every_beam_keeps_its_map_direction(robot_yaw, laser_yaw, n):
 
 def test_bus_frames_go_to_a_channel_per_node_and_message():
     buf = io.BytesIO()
-    recorder = Recorder(buf, LASERS, LASER_POSES)
+    recorder = Recorder(buf, LASERS, LASER_POSES, RADIUS)
     clock = iter([0.25, 0.5, 0.75])
     with open_transport("virtual", "rec-test") as host, \
             open_transport("virtual", "rec-test") as node:

@@ -6,6 +6,7 @@ import argparse
 import re
 import sys
 
+from robot.description import BUNDLED
 from robot.patterns import DEFAULT_SIZE, DEFAULT_SPEED, PATTERNS
 from robot.world import BUILTINS, DEFAULT_CELL_SIZE, MAPS
 from vrmap.batch import EXECUTORS
@@ -56,7 +57,8 @@ def add_world(p: argparse.ArgumentParser) -> None:
 
 def add_description(p: argparse.ArgumentParser, rho: bool = True) -> None:
     p.add_argument("--robot", metavar="FILE.urdf",
-                   help="the robot's URDF (README \"Your robot\"; default: the built-in omni3)")
+                   help="the robot's URDF, or a bundled robot's name: "
+                        f"{', '.join(BUNDLED)} (default {BUNDLED[0]}; README \"Your robot\")")
     if rho:
         p.add_argument("--rho", type=float,
                        help="C-space radius, m (default: the robot's footprint radius + "
@@ -179,6 +181,7 @@ def build_parser() -> Parser:
 
     check = sub.add_parser("check", help="validate a world, map or robot (.urdf) file")
     check.add_argument("file", metavar="FILE")
+    add_description(check)
 
     drive = sub.add_parser("drive", help="drive a test pattern: check kinematics and tracking")
     which = drive.add_mutually_exclusive_group(required=True)

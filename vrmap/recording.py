@@ -140,12 +140,11 @@ class Recorder:
     sinks, e.g. a `foxglove.start_server(context=...)` for live viewing).
     `laser_links`/`laser_poses`: the scanners' frame names in `Scan.sensor` order and
     their (x m, y m, yaw rad) in base_link; `robot_radius`: the footprint radius drawn, m
-    (default: the disk of the paper's 420 x 400 mm base). Thread-safe; `close` finishes
-    the file."""
+    (the robot description's). Thread-safe; `close` finishes the file."""
 
     def __init__(self, path: str | Path | None, laser_links: Sequence[str],
-                 laser_poses: np.ndarray, context: foxglove.Context | None = None,
-                 robot_radius: float = 0.21) -> None:
+                 laser_poses: np.ndarray, robot_radius: float,
+                 context: foxglove.Context | None = None) -> None:
         self.context = context or foxglove.Context()
         self.robot_radius = robot_radius
         self.laser_links = tuple(laser_links)

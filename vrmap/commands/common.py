@@ -243,7 +243,7 @@ def write_outputs(out: Path, world: World, gmap: GraphMap, result: RunResult,
                   animation: Animation | None = None) -> dict:
     """result.json, map.json, run.png (and run.gif), each complete or not there at all."""
     doc = {"status": result.status, "message": result.message, "world": world.name,
-           "robot": {"name": robot.name, "urdf": str(robot.path), "node_ids":
+           "robot": {"name": robot.name, "urdf": robot.source, "node_ids":
                      list(robot.node_ids), "footprint_radius": robot.footprint_radius},
            "start": list(result.start), "goal": list(result.goal),
            "params": {**{k: getattr(gmap.params, k) for k in ("rmin", "rmax", "rth", "rho",

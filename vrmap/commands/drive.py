@@ -78,7 +78,7 @@ def _check(args, options: BaseOptions, kinematics: OmniKinematics) -> None:
     if args.speed > limit:
         raise SettingError(f"{args.speed:g} m/s is above the robot's limit {limit:.2f} m/s "
                            f"(wheel speed limit {kinematics.geometry.max_speed:g} rad/s, "
-                           f"{options.description.path.name})", setting="speed")
+                           f"{options.description.source})", setting="speed")
     measured = [n for n in ("measured_dx", "measured_dtheta") if getattr(args, n) is not None]
     if measured and not args.calibrate:
         raise SettingError("only with calibration", setting=measured[0])

@@ -5,12 +5,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from robot.description import load_robot
+from robot.description import BUNDLED, load_robot
 from robot.world import load_world
 from vrmap import mapfile
 from vrmap.atomic import atomic_path
-from vrmap.commands.common import check_point, output_file
-from vrmap.params import Params
+from vrmap.commands.common import check_point, output_file, params_from
 from vrmap.plot import save_map_figure
 
 
@@ -29,11 +28,11 @@ def show(args) -> int:
 
 
 def check(args) -> int:
-    """A .urdf is checked as a robot description, a file with `"format": "vrmap-map/1"` as
-    a map, anything else as a world, whose own start, goal and trials must be free for the
-    robot (default rho)."""
+    """A .urdf (or a bundled robot's name) is checked as a robot description, a file with
+    `"format": "vrmap-map/1"` as a map, anything else as a world, whose own start, goal and
+    trials must be free for the robot (`--robot`, `--rho`)."""
     path = Path(args.file)
-    if path.suffix == ".urdf":
+    if path.suffix == ".urdf" or args.file in BUNDLED:
         robot = load_robot(args.file)
         print(f"{args.file}: ok: robot {robot.summary()}")
         return 0
@@ -44,7 +43,7 @@ def check(args) -> int:
               f"{gmap.link_count()} links, m = {gmap.params.m}")
         return 0
     world = load_world(args.file)
-    rho = Params().rho
+    rho = params_from(args, load_robot(args.robot)).rho
     points = [("start", world.start), ("goal", world.goal)] + [
         (f"trials[{i}].{end}", p) for i, pair in enumerate(world.trials)
         for end, p in zip(("start", "goal"), pair, strict=True)]

@@ -1,0 +1,28 @@
+"""`--robot` and `--rho` for the benchmarks that build a robot, as the vrmap commands take them.
+
+A benchmark adds the options with `vrmap.cli.add_description(parser)` and reads them with
+`robot_and_rho(parser, args)`: the robot description (a URDF or a bundled name; README "Your
+robot") and the C-space radius (`--rho`, else the robot's footprint radius + clearance, m).
+A bad description or rho exits 2 with one line naming the option, the file, the element and
+the problem.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from robot.description import RobotDescription, load_robot
+from vrmap.cli import describe
+from vrmap.commands.common import params_from
+from vrmap.errors import VrmapError
+
+
+def robot_and_rho(parser: argparse.ArgumentParser,
+                  args: argparse.Namespace) -> tuple[RobotDescription, float]:
+    try:
+        robot = load_robot(args.robot)
+        return robot, params_from(args, robot).rho
+    except VrmapError as e:
+        print(f"{parser.prog}: {describe(e, parser, args)}", file=sys.stderr)
+        sys.exit(2)
