@@ -1,11 +1,12 @@
 """Decision time per node visit (free distance, cell, nodes, links, RTA*) on growing maps.
 
     python -m benchmarks.decision [--seed N] [--repeat N] [--robot FILE.urdf] [--rho R]
+                                  [--planner rtastar|frontier]
 
 Scans come from the exact planar ray caster with the robot's scanners (the built-in robot's:
 1334 beams, two 240-degree scanners at 0.36 degrees; a robot that looks around merges the
 scans of its headings) and are not timed; rho is the robot's unless --rho; m = 1000
-directions. Worlds:
+directions; the planner is the paper's RTA* unless --planner says otherwise. Worlds:
 the built-in lab, and cluttered 20 x 20 m and 100 x 100 m rooms with the same obstacle
 density. Each world runs --repeat times (the same run each time), because single timings on
 a shared machine are noisy.
@@ -31,7 +32,7 @@ from robot.description import RobotDescription
 from vrmap.cli import add_description
 from vrmap.graphmap import GraphMap
 from vrmap.navigator import Navigator
-from vrmap.params import Params, RunSettings
+from vrmap.params import PLANNERS, Params, RunSettings
 from vrmap.planar import BeamLayout, PlanarBase
 
 
@@ -53,12 +54,12 @@ def lab():
 
 
 def decision_times(world, max_moves: int, seed: int, robot: RobotDescription,
-                   rho: float) -> tuple[np.ndarray, dict]:
+                   rho: float, planner: str) -> tuple[np.ndarray, dict]:
     obstacles, bounds, start, goal = world
     gmap = GraphMap(Params(rho=rho))
     base = PlanarBase(obstacles, bounds, start, noise=0.01, seed=seed,
                       layout=BeamLayout.of(robot))
-    result = Navigator(base, gmap, RunSettings(max_moves=max_moves)).run(goal)
+    result = Navigator(base, gmap, RunSettings(max_moves=max_moves, planner=planner)).run(goal)
     return np.asarray(result.decision_s) * 1e3, {
         "status": result.status, "moves": result.moves, "nodes": result.nodes,
         "links": result.links, "max_links": result.max_links_per_node}
@@ -69,18 +70,19 @@ def main(argv: list[str] | None = None) -> None:
                                  description=__doc__.split("\n")[0])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--planner", choices=PLANNERS, default="rtastar")
     add_description(ap)
     args = ap.parse_args(argv)
     robot, rho = robot_and_rho(ap, args)
-    print(f"{robot.summary()}; planning for rho = {rho:g} m")
+    print(f"{robot.summary()}; planning for rho = {rho:g} m with {args.planner}")
     worlds = {"lab 6 x 2.4 m": (lab(), 500), "cluttered 20 x 20 m": (cluttered(20, args.seed), 600),
               "cluttered 100 x 100 m": (cluttered(100, args.seed), 1500)}
-    decision_times(worlds["lab 6 x 2.4 m"][0], 500, args.seed, robot, rho)  # warm-up
+    decision_times(worlds["lab 6 x 2.4 m"][0], 500, args.seed, robot, rho, args.planner)  # warm-up
     medians = {}
     print(f"{'world':24s} {'visits':>6s} {'median ms':>9s} {'p99 ms':>7s} {'p99 mid':>7s} "
           f"{'max ms':>7s}  run")
     for name, (world, budget) in worlds.items():
-        runs = [decision_times(world, budget, args.seed, robot, rho)
+        runs = [decision_times(world, budget, args.seed, robot, rho, args.planner)
                 for _ in range(args.repeat)]
         ms, info = np.concatenate([r[0] for r in runs]), runs[0][1]
         medians[name] = float(np.median(ms))
