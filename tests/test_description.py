@@ -3,6 +3,7 @@ PyBullet's own URDF loader, and every kind of bad description refused in one lin
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import subprocess
@@ -24,6 +25,7 @@ from robot.description import (
     rpy_matrix,
 )
 from robot.kinematics import OmniKinematics
+from vrmap.cli import main
 from vrmap.params import Params
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -231,6 +233,23 @@ def test_bad_description_is_refused_naming_file_element_problem(case, tmp_path):
     assert element in message and problem in message, message
 
 
+@pytest.mark.parametrize("command", [["check"], ["run", "--mode", "planar", "--robot"],
+                                     ["sweep", "--trials", "1", "--robot"]])
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_description_exits_2_in_one_line_from_the_command_line(case, command, tmp_path,
+                                                                   capsys):
+    text, element, problem = BAD[case]
+    path = write_robot(tmp_path, text)
+    out = tmp_path / "out"
+    args = [*command, str(path)] + (["--out", str(out)] if command != ["check"] else [])
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    flag = "" if command == ["check"] else "--robot: "
+    assert err.startswith(f"vrmap {command[0]}: {flag}{path}: ") and err.count("\n") == 1, err
+    assert element in err and problem in err and "Traceback" not in err, err
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("command", [["drive", "--pattern", "square"], ["run", "--world", "lab"]])
 def test_two_wheel_robot_exits_2_with_one_line(command, tmp_path):
     path = write_robot(tmp_path, BAD["two wheels"][0])
@@ -255,3 +274,17 @@ def test_a_narrow_scanner_looks_around_in_three_headings(tmp_path):
 def test_missing_file_is_refused(tmp_path):
     with pytest.raises(RobotError, match="robot.urdf: file: No such file"):
         load_robot(tmp_path / "robot.urdf")
+
+
+@pytest.mark.parametrize(("given", "recorded"), [(None, "omni3"), ("quad4", "quad4"),
+                                                 ("urdf/quad4.urdf", "urdf/quad4.urdf")])
+def test_result_names_a_bundled_robot_by_name_and_a_file_as_given(given, recorded, tmp_path,
+                                                                  monkeypatch, capsys):
+    """result.json never holds a path into the installed package (a machine path)."""
+    monkeypatch.chdir(ROOT)
+    robot = [] if given is None else ["--robot", given]
+    main(["run", "--mode", "planar", "--max-moves", "2", *robot, "--out", str(tmp_path)])
+    doc = json.loads((tmp_path / "result.json").read_text())
+    assert doc["robot"]["urdf"] == recorded
+    assert doc["robot"]["name"] == recorded.removeprefix("urdf/").removesuffix(".urdf")
+    assert str(DEFAULT_URDF.parent) not in (tmp_path / "result.json").read_text()
