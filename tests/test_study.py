@@ -16,6 +16,7 @@ from distributed import LocalCluster
 
 from tests.test_cli import ROOT, vrmap
 from vrmap.cli import main
+from vrmap.commands.studyfile import load_study
 
 CLOSET = {"format": "vrmap-world/1", "name": "closet", "bounds": [0, 0, 1.2, 1.2],
           "obstacles": []}
@@ -132,3 +133,10 @@ def assert_refused(capsys, *args, words):
     assert main(["study", *map(str, args)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and all(w in err[0] for w in words), err
+
+
+def test_a_study_names_a_bundled_robot_by_name(tmp_path):
+    home = study_dir(tmp_path)
+    (home / "study.toml").write_text('robots = ["default", "quad4"]\n' + STUDY)
+    study = load_study(str(home / "study.toml"))
+    assert [(r.label, r.urdf) for r in study.robots] == [("default", None), ("quad4", "quad4")]

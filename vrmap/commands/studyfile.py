@@ -8,7 +8,7 @@
     max_moves = 1000                  # per trial (default 500)
     time_budget_s = 300               # wall-clock s per trial (default: none)
     worlds = ["lab", "maps/office.yaml", { path = "maps/den.map", cell_size = 0.25 }]
-    robots = ["default", "robots/wide.urdf"]       # default ["default"]: the built-in omni3
+    robots = ["default", "quad4", "robots/wide.urdf"]  # default ["default"]: the built-in omni3
     planners = ["rtastar"]                         # default ["rtastar"]
 
     [grid]                            # every combination: Params fields and depth
@@ -28,6 +28,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from robot.assembly import MODES
+from robot.description import BUNDLED
 from robot.world import BUILTINS, DEFAULT_CELL_SIZE, MAPS, WorldError, load_world
 from vrmap.batch import Trial
 from vrmap.errors import FileFormatError, SettingError, one_line
@@ -51,7 +52,7 @@ class WorldEntry:
 @dataclass(frozen=True)
 class RobotEntry:
     label: str
-    urdf: str | None  # absolute path; None: the built-in robot
+    urdf: str | None  # absolute path or a bundled name; None: the built-in robot
 
 
 @dataclass(frozen=True)
@@ -187,9 +188,12 @@ class _Checker:
         label = self.text(f"robots[{i}]", entry)
         if label == DEFAULT_ROBOT:
             return RobotEntry(label, None)
+        if label in BUNDLED:
+            return RobotEntry(label, label)
         urdf = self.home / label
         if urdf.suffix != ".urdf":
-            raise self.fail(f"robots[{i}]", f"expected {DEFAULT_ROBOT!r} or a .urdf file, "
+            raise self.fail(f"robots[{i}]", f"expected {DEFAULT_ROBOT!r}, a bundled robot "
+                                             f"({', '.join(BUNDLED)}) or a .urdf file, "
                                              f"got {label!r}")
         if not urdf.is_file():
             raise self.fail(f"robots[{i}]", f"no such file: {urdf}")
