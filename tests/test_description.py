@@ -288,3 +288,20 @@ def test_result_names_a_bundled_robot_by_name_and_a_file_as_given(given, recorde
     assert doc["robot"]["urdf"] == recorded
     assert doc["robot"]["name"] == recorded.removeprefix("urdf/").removesuffix(".urdf")
     assert str(DEFAULT_URDF.parent) not in (tmp_path / "result.json").read_text()
+
+
+PINK = ROOT / "tests" / "fixtures" / "pink" / "omnidirectional_wheeled_robot.urdf"
+"""A wheeled-robot URDF published by others (Pink's IK example; README beside it)."""
+
+
+def test_a_published_urdf_that_is_no_omni_base_is_refused_in_one_line(tmp_path, capsys):
+    assert main(["check", str(PINK)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"vrmap check: {PINK}: link base <collision>: missing: the footprint is the "
+                   "body link's collision geometry\n")
+    footprinted = PINK.read_text().replace(
+        '<link name="base">',
+        '<link name="base"><collision><geometry><cylinder radius="0.05" length="0.02"/>'
+        "</geometry></collision>")
+    with pytest.raises(RobotError, match=r"continuous joints: 0 wheels"):
+        load_robot(write_robot(tmp_path, footprinted))
