@@ -46,9 +46,8 @@ def main(argv: list[str] | None = None) -> int:
         out = Path(tmp)
         bench = ["--bench"] if args.hil else []
         serve = subprocess.Popen([sys.executable, "-m", "vrmap", "serve", *robot, *bench,
-                                  "--out",
-                                  str(out / "serve")], cwd=ROOT, stdout=subprocess.PIPE,
-                                 text=True)
+                                  "--out", str(out / "serve")], cwd=ROOT,
+                                 stdout=subprocess.PIPE, text=True)
         ready = json.loads(serve.stdout.readline())
         host = ["--hil"] if args.hil else ["--lidar", ",".join(ready["lidar"])]
         load = os.getloadavg()
