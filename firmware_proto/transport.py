@@ -113,10 +113,12 @@ class Transport(ABC):
 class CanTransport(Transport):
     """Frames over any python-can bus (virtual, socketcan, slcan, pcan, ...).
 
-    A poll (`recv(0.0)`) of an SLCAN adapter first asks the kernel whether its port has
-    bytes waiting: python-can's slcan reader keeps no frame of its own between calls, and
-    its empty poll costs about 125 us of CPU here, which a 1 kHz service loop pays 1000
-    times a second."""
+    A poll (`recv(0.0)`) of an SLCAN adapter reads for as long as its port has bytes
+    waiting. python-can's slcan bus returns None for each of the adapter's replies (the
+    `z` CR that acknowledges every frame sent, as a CANable does), so a poll that stopped
+    there would leave the frames behind it for the next poll: with three setpoints per
+    control tick, feedback fell hundreds of ms behind whenever the polling thread slowed.
+    Asking the kernel first also makes an empty poll cheap (4 us instead of 125 us here)."""
 
     def __init__(self, bus: can.BusABC) -> None:
         self.bus = bus
@@ -130,14 +132,16 @@ class CanTransport(Transport):
         self.bus.send(msg)
 
     def _recv(self, timeout: float | None) -> Frame | None:
-        if timeout == 0.0 and self._fd is not None and not select.select([self._fd], [], [],
-                                                                          0.0)[0]:
-            return None
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
+            polling = remaining == 0.0 and self._fd is not None
+            if polling and not select.select([self._fd], [], [], 0.0)[0]:
+                return None
             msg = self.bus.recv(remaining)
             if msg is None:
+                if polling:
+                    continue  # an adapter's reply line: more may wait behind it
                 return None
             if not (msg.is_error_frame or msg.is_extended_id):
                 return Frame(msg.arbitration_id, bytes(msg.data), msg.is_remote_frame,

@@ -15,20 +15,11 @@ there (`sensor_poses`). Hardware in the loop has simulated surroundings (`robot.
 Moves: `robot.moves.StraightMove` (the same rules as PhysicsBase) at control_hz, fed back
 the pose and the twist from the encoders, holding the heading the base started with.
 Scans: at each of the robot's scan headings, turning on the spot between them.
-
-The service thread makes a system call per byte it reads (python-can's slcan reader reads
-one byte at a time), and each call gives up the GIL. With the interpreter's 5 ms switch
-interval, every one of them then waits up to 5 ms for a caller that computes (a map
-update, a plan), and the feedback falls behind by hundreds of ms (measured, serve to host
-with both cores busy: p90 168 ms, p99 314 ms; at SWITCH_INTERVAL: 35 ms and 105 ms). A
-HardwareBase therefore lowers the process's switch interval to SWITCH_INTERVAL while it
-is open.
 """
 
 from __future__ import annotations
 
 import math
-import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -118,10 +109,6 @@ class RealSurroundings:
                 resources.callback(scanner.close)
 
 
-SWITCH_INTERVAL = 0.0005
-"""s: the GIL switch interval while a HardwareBase is open (see the module docstring)."""
-
-
 class HardwareBase:
     """A base on real wheel controllers: `driver` (started), `kinematics`, `surroundings`;
     the heading held is `yaw` rad (the start's).
@@ -147,8 +134,6 @@ class HardwareBase:
         self.yaw = float(yaw)
         """Heading held during moves, rad."""
         self.on_control: Callable[[np.ndarray], object] | None = None
-        self._switch_interval = sys.getswitchinterval()
-        sys.setswitchinterval(min(self._switch_interval, SWITCH_INTERVAL))
         self._lock = threading.Lock()
         self._pose = np.array(surroundings.follow(driver, time.monotonic()), dtype=float)
         self._t0 = time.monotonic()
@@ -224,7 +209,6 @@ class HardwareBase:
             return
         self._done.set()
         self._thread.join()
-        sys.setswitchinterval(self._switch_interval)
         with ExitStack() as resources:
             resources.callback(self.surroundings.close)
             resources.callback(self.driver.transport.close)

@@ -95,7 +95,8 @@ def lab_run(root: Path, hil: bool) -> tuple[dict, dict]:
             doc = served.stop()  # serve.json and bus.log, also of a failed run
     finally:
         served.kill()
-    assert proc.returncode == 0, output
+    assert proc.returncode == 0, (output, {k: doc[k] for k in ("timing", "frames")},
+                                  doc["track"][-1])
     return json.loads((out / "result.json").read_text()), doc
 
 

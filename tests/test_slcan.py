@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 from firmware_proto.bridge import Bridge
 from firmware_proto.servedpty import ServedPty
 from firmware_proto.slcan import ERROR, OK, SlcanAdapter
-from firmware_proto.transport import LocalBus
+from firmware_proto.transport import LocalBus, open_transport
 from robot.lidar import Lidar
 from robot.serve import ServedScanner
 from robot.sim import Simulator
@@ -114,6 +114,27 @@ def test_frames_reach_the_host_only_while_the_channel_is_open(adapter):
         assert msg.arbitration_id == 0x009 and slcan.lost == 1
     finally:
         bus.shutdown()
+
+
+def test_a_poll_reads_past_the_adapters_acknowledgements(adapter):
+    """Three setpoints sent, each acknowledged (z CR), then three frames back: one poll per
+    frame returns them all, none is left behind an acknowledgement for a later poll."""
+    slcan, pty = adapter
+    host = open_transport("slcan", pty.path)
+    try:
+        for node in range(3):
+            host.send(node << 5 | 0x0D, bytes(8))
+        assert len(_pump(slcan)) == 3  # the adapter took them in and acknowledged each
+        for node in range(3):
+            slcan.send(node << 5 | 0x09, bytes([node]) * 8)
+        deadline = time.monotonic() + 2.0
+        while pty.unread < 3 * 2 + 3 * 22 and time.monotonic() < deadline:
+            time.sleep(0.01)  # all of it on the host's side of the pty
+        polled = [host.recv(0.0) for _ in range(4)]
+        assert [f.arbitration_id for f in polled[:3]] == [0x009, 0x029, 0x049]
+        assert polled[3] is None
+    finally:
+        host.close()
 
 
 def test_a_client_that_does_not_read_never_blocks_the_device():
