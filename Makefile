@@ -17,9 +17,10 @@ $(VENV)/.installed: pyproject.toml $(SOURCES) | $(BIN)/python
 run: $(VENV)/.installed
 	$(BIN)/vrmap run --out vrmap-out
 
+# two workers (2 cores); tests on the wall clock share one group and run one at a time
 test: $(VENV)/.installed
 	$(BIN)/ruff check .
-	HYPOTHESIS_PROFILE=ci $(BIN)/python -m pytest
+	HYPOTHESIS_PROFILE=ci $(BIN)/python -m pytest -n 2 --dist loadgroup
 
 # the property tests only, with ten times the examples, freshly random each run
 fuzz: $(VENV)/.installed

@@ -33,6 +33,9 @@ from vrmap.graphmap import GraphMap
 from vrmap.navigator import Navigator
 from vrmap.params import Params
 
+# on the wall clock: one test of this group at a time (make test runs two workers)
+pytestmark = pytest.mark.xdist_group("wall-clock")
+
 ROOT = Path(__file__).resolve().parents[1]
 ROBOT = load_robot()
 ROOM = (-2.0, -1.5, 4.0, 1.5)

@@ -26,6 +26,9 @@ import pytest
 
 from vrmap.cli import build_parser
 
+# the examples build on each other (a map saved, then grown): one worker runs them in order
+pytestmark = pytest.mark.xdist_group("readme")
+
 ROOT = Path(__file__).resolve().parents[1]
 _LAB_MOVES = 3
 """Moves of a shortened physics run: enough to bring the wheels up, drive and write it all."""

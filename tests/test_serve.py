@@ -30,6 +30,9 @@ import pytest
 
 from tests.test_recording import read_mcap
 
+# on the wall clock: one test of this group at a time (make test runs two workers)
+pytestmark = pytest.mark.xdist_group("wall-clock")
+
 ROOT = Path(__file__).resolve().parents[1]
 LAB_GOAL = (5.55, 1.85)
 """The lab world's goal, m (robot/worlds/lab.json)."""
