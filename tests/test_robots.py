@@ -115,20 +115,26 @@ def test_physics_run_reaches_the_goal_round_the_wall(physics_run):
 
 
 def test_setpoints_go_to_the_descriptions_node_ids(physics_run):
-    """Read with python-can's log reader, decoded with cantools and the shipped DBC."""
     robot, _, log = physics_run
+    commanded, senders = setpoint_nodes(log)
+    assert commanded == senders == set(robot.node_ids)
+
+
+def setpoint_nodes(log: Path) -> tuple[set[int], set[int]]:
+    """(nodes sent a non-zero Set_Input_Vel, nodes that sent heartbeats) in a candump log,
+    read with python-can and decoded with cantools and the shipped DBC."""
     db = cantools.database.load_file(DBC_PATH)
-    senders, commanded = set(), set()
+    commanded, senders = set(), set()
     for frame in can.LogReader(str(log)):
         if frame.is_remote_frame:
             continue
         msg = db.get_message_by_frame_id(frame.arbitration_id)
         node = int(msg.name.split("_")[0].removeprefix("Axis"))
-        if msg.name.endswith("_Heartbeat"):
-            senders.add(node)
         if msg.name.endswith("_Set_Input_Vel") and msg.decode(frame.data)["vel"] != 0:
             commanded.add(node)
-    assert commanded == senders == set(robot.node_ids)
+        if msg.name.endswith("_Heartbeat"):
+            senders.add(node)
+    return commanded, senders
 
 
 @both

@@ -13,13 +13,11 @@ import json
 import math
 from pathlib import Path
 
-import can
-import cantools
 import numpy as np
 import pytest
 
-from firmware_proto.messages import DBC_PATH
 from robot.description import load_robot
+from tests.test_robots import setpoint_nodes
 from vrmap.cli import main
 
 WHEEL_LINK = """
@@ -149,23 +147,6 @@ def test_the_description_reads_as_written(unseen):
     assert (scanner.x, scanner.y, scanner.z) == pytest.approx((0.16, 0.0, 0.33))
     assert math.degrees(scanner.max_angle - scanner.min_angle) == pytest.approx(270.0)
     assert robot.scan_headings() == pytest.approx((0.0, math.pi))
-
-
-def setpoint_nodes(log: Path) -> tuple[set[int], set[int]]:
-    """(nodes sent a non-zero Set_Input_Vel, nodes that sent heartbeats) in a candump log,
-    read with python-can and decoded with cantools and the shipped DBC."""
-    db = cantools.database.load_file(DBC_PATH)
-    commanded, senders = set(), set()
-    for frame in can.LogReader(str(log)):
-        if frame.is_remote_frame:
-            continue
-        msg = db.get_message_by_frame_id(frame.arbitration_id)
-        node = int(msg.name.split("_")[0].removeprefix("Axis"))
-        if msg.name.endswith("_Set_Input_Vel") and msg.decode(frame.data)["vel"] != 0:
-            commanded.add(node)
-        if msg.name.endswith("_Heartbeat"):
-            senders.add(node)
-    return commanded, senders
 
 
 def test_drive_square_closes_within_3_cm(unseen, tmp_path, capsys):
