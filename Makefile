@@ -17,10 +17,11 @@ $(VENV)/.installed: pyproject.toml $(SOURCES) | $(BIN)/python
 run: $(VENV)/.installed
 	$(BIN)/vrmap run --out vrmap-out
 
-# two workers (2 cores); tests on the wall clock share one group and run one at a time
+# two workers (2 cores) for the simulated clock, then the wall-clock tests alone
 test: $(VENV)/.installed
 	$(BIN)/ruff check .
-	HYPOTHESIS_PROFILE=ci $(BIN)/python -m pytest -n 2 --dist loadgroup
+	HYPOTHESIS_PROFILE=ci $(BIN)/python -m pytest -n 2 --dist loadgroup -m "not wallclock"
+	HYPOTHESIS_PROFILE=ci $(BIN)/python -m pytest -m wallclock
 
 # the property tests only, with ten times the examples, freshly random each run
 fuzz: $(VENV)/.installed

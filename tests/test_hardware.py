@@ -33,8 +33,8 @@ from vrmap.graphmap import GraphMap
 from vrmap.navigator import Navigator
 from vrmap.params import Params
 
-# on the wall clock: one test of this group at a time (make test runs two workers)
-pytestmark = pytest.mark.xdist_group("wall-clock")
+# on the wall clock: make test runs these on their own, after the rest
+pytestmark = pytest.mark.wallclock
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOT = load_robot()

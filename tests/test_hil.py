@@ -18,8 +18,8 @@ from robot.sim import DT, Simulator
 from robot.world import World
 from tests.conftest import emulated_odrives
 
-# on the wall clock: one test of this group at a time (make test runs two workers)
-pytestmark = pytest.mark.xdist_group("wall-clock")
+# on the wall clock: make test runs these on their own, after the rest
+pytestmark = pytest.mark.wallclock
 
 ROOM = World(name="hil room", bounds=(-2.0, -1.5, 4.0, 1.5), obstacles=[], start=(0.0, 0.0),
              source="test")

@@ -30,8 +30,8 @@ import pytest
 
 from tests.test_recording import read_mcap
 
-# on the wall clock: one test of this group at a time (make test runs two workers)
-pytestmark = pytest.mark.xdist_group("wall-clock")
+# on the wall clock: make test runs these on their own, after the rest
+pytestmark = pytest.mark.wallclock
 
 ROOT = Path(__file__).resolve().parents[1]
 LAB_GOAL = (5.55, 1.85)
@@ -163,7 +163,8 @@ def _wait_heartbeat(bus: can.BusABC, until, timeout: float) -> tuple:
 
 
 def test_odrive_style_host_calibrates_arms_and_reads_encoder_feedback(tmp_path):
-    served = Served(tmp_path / "serve", "--watchdog", "0")  # an ODrive's factory default
+    # an ODrive's factory default watchdog; on a bench, as one calibrates an axis
+    served = Served(tmp_path / "serve", "--watchdog", "0", "--bench")
     try:
         with can.interface.Bus(served.ready["channel"], interface="slcan",
                                bitrate=250000) as bus:

@@ -25,8 +25,8 @@ from robot.sim import Simulator
 from robot.urg import MIN_VALID_MM, NO_RETURN_MM, Urg, mm_from_ranges, ranges_from_mm
 from robot.world import load_world
 
-# on the wall clock: one test of this group at a time (make test runs two workers)
-pytestmark = pytest.mark.xdist_group("wall-clock")
+# on the wall clock: make test runs these on their own, after the rest
+pytestmark = pytest.mark.wallclock
 
 
 def _pump(adapter: SlcanAdapter, seconds: float = 0.05) -> list:
