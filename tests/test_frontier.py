@@ -7,6 +7,7 @@ import pytest
 import shapely
 
 from robot.world import load_world
+from tests.test_navigator import enclosed_goal_run
 from vrmap.cell import Cell
 from vrmap.frontier import FrontierPlanner
 from vrmap.graphmap import GOAL, GraphMap
@@ -112,11 +113,7 @@ def test_lab_trials_reach_the_goal_near_the_optimum_and_trial_three_within_five_
 
 
 def test_an_enclosed_goal_ends_unreachable_before_the_budget():
-    pen = shapely.box(2.5, 2.5, 4.5, 4.5).difference(shapely.box(2.7, 2.7, 4.3, 4.3))
-    base = PlanarBase([pen], (0, 0, 5, 5), (1, 1))
-    gmap = GraphMap(Params())
-    result = Navigator(base, gmap, RunSettings(max_moves=1000, planner="frontier")).run(
-        (3.5, 3.5))
+    result, _ = enclosed_goal_run("frontier")
     assert result.status == "unreachable" and "walls" in result.message
     assert result.moves < 100
 

@@ -86,12 +86,19 @@ def test_planning_only_says_unreachable_when_the_known_map_has_no_route(lab):
     assert result.status == "unreachable" and result.moves == 0
 
 
-def test_an_enclosed_goal_is_unreachable_not_a_loop():
+def enclosed_goal_run(planner: str):
+    """(result, map) of a run from (1, 1) to a goal inside a closed pen, `planner`, 1000
+    moves allowed."""
     pen = shapely.box(2.5, 2.5, 4.5, 4.5).difference(shapely.box(2.7, 2.7, 4.3, 4.3))
     base = PlanarBase([pen], (0, 0, 5, 5), (1, 1))
     gmap = GraphMap(Params())
-    result = Navigator(base, gmap, RunSettings(max_moves=1000, planner="rtastar")).run(
+    result = Navigator(base, gmap, RunSettings(max_moves=1000, planner=planner)).run(
         (3.5, 3.5))
+    return result, gmap
+
+
+def test_an_enclosed_goal_is_unreachable_not_a_loop():
+    result, gmap = enclosed_goal_run("rtastar")
     assert result.status == "unreachable"
     assert result.moves < 1000
     assert gmap.visited[: gmap.n].all()  # it gave up only once every node was explored
