@@ -113,3 +113,32 @@ def test_extent_at_vertices_and_between():
     # chord from (1, 0) to (0, 2) meets the 45-degree ray at x = y = 2/3
     assert cell.extent(np.array([np.pi / 4]))[0] == pytest.approx(np.hypot(2 / 3, 2 / 3))
     assert cell.to_shapely().area == pytest.approx(4 * 0.5 * 1 * 2)
+
+
+@settings(max_examples=examples(150))
+@given(star_cells(), st.tuples(st.floats(-0.3, 0.3), st.floats(-0.3, 0.3)),
+       arrays(np.float64, (40, 2), elements=st.floats(-1.0, 1.0)))
+def test_holds_agrees_with_shapely(cell, near_centre, unit):
+    a = cell.center + np.array(near_centre)
+    ends = cell.center + unit * 3.2
+    poly = cell.to_shapely()
+    assume(poly.is_valid)
+    held = cell.holds(a, ends)
+    for end, h in zip(ends, held, strict=True):
+        seg = shapely.LineString([a, end])
+        if h:
+            assert poly.buffer(1e-9).covers(seg)
+        else:
+            assert not poly.buffer(-1e-6).covers(seg)
+
+
+def test_holds_a_chord_of_a_square_but_not_one_past_a_notch():
+    m = 360
+    th = np.arange(m) * (2 * np.pi / m)
+    # the square |x|, |y| <= 1 about the origin as a star polygon
+    f = 1 / np.maximum(np.abs(np.cos(th)), np.abs(np.sin(th)))
+    square = Cell(np.zeros(2), float(f.max()), f)
+    a, ends = np.array([-0.9, 0.9]), np.array([[0.9, 0.9], [0.9, -0.9], [0.9, 1.1]])
+    assert square.holds(a, ends).tolist() == [True, True, False]
+    notched = Cell(np.zeros(2), float(f.max()), np.where(np.abs(th - np.pi / 2) < 0.05, 0.5, f))
+    assert notched.holds(a, ends).tolist() == [False, True, False]

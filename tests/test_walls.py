@@ -52,6 +52,17 @@ def test_a_corner_made_of_two_walls_is_closed_at_the_joint():
     assert length == pytest.approx(below)
 
 
+def test_a_joint_stays_closed_when_walls_are_added_nearby_later():
+    # two pieces of one straight wall, joined at x = 1; a later wall near the first piece
+    # only (the second is outside the neighbourhood the update looks at) must not open the
+    # joint: the way from below to above goes round an end of the whole wall
+    walls = Walls(RHO)
+    walls.add_segments(np.array([[0.0, 0.0, 1.0, 0.0], [1.0, 0.0, 2.0, 0.0]]))
+    walls.add_segments(np.array([[0.0, 0.5, 0.2, 0.5]]))
+    length, _ = walls.distance((1.0, -1.0), (1.0, 1.0))
+    assert length == pytest.approx(2 * math.hypot(1.0 + EXT, 1.0), rel=1e-6)
+
+
 def test_a_closed_box_of_walls_makes_the_goal_unreachable():
     box = [(0, 0, 2, 0), (2, 0, 2, 2), (2, 2, 0, 2), (0, 2, 0, 0)]
     length, path = walls_of(*box).distance((5, 5), (1, 1))

@@ -14,6 +14,8 @@ MAX_ITERATIONS = 200
 MIN_CHANGE = 1e-9
 """The loop also stops when R_i changes by less than this, m."""
 _TINY = np.finfo(float).tiny
+_RADIAL = 1e-12
+"""An end this close to the centre has no direction, m."""
 
 
 def radius_iterates(d: np.ndarray, rmin: float, rmax: float, rth: float) -> Iterator[float]:
@@ -116,6 +118,39 @@ class Cell:
         d = np.atleast_2d(points) - self.center
         dist = np.hypot(d[:, 0], d[:, 1])
         return dist <= self.extent(np.arctan2(d[:, 1], d[:, 0])) * (1 + 1e-12) + 1e-12
+
+    def holds(self, a, ends: np.ndarray) -> np.ndarray:
+        """(k,) True where the segment from the map-frame point `a` to each of the (k, 2)
+        `ends` lies inside or on the cell.
+
+        Between two vertex directions the polygon is the triangle (centre, v_k, v_k+1),
+        which is convex: a segment inside at both ends and at every vertex direction it
+        sweeps through (seen from the centre) is inside throughout.
+        """
+        a, ends = np.asarray(a, float), np.atleast_2d(np.asarray(ends, float))
+        inside = self.contains(np.concatenate((a[None], ends)))
+        ok = inside[1:] & inside[0]
+        m, dtheta = self.m, 2 * np.pi / self.m
+        pa, pb = a - self.center, ends - self.center
+        ta = math.atan2(pa[1], pa[0])
+        sweep = np.mod(np.arctan2(pb[:, 1], pb[:, 0]) - ta + np.pi, 2 * np.pi) - np.pi
+        first = ta + np.minimum(sweep, 0.0)
+        lo = np.ceil(first / dtheta).astype(np.intp)
+        count = np.clip(np.floor((first + np.abs(sweep)) / dtheta).astype(np.intp) - lo + 1, 0, m)
+        if math.hypot(*pa) < _RADIAL:  # from the centre: a ray, its end decides
+            count[:] = 0
+        count[np.hypot(pb[:, 0], pb[:, 1]) < _RADIAL] = 0
+        rows = np.repeat(np.arange(len(ends)), count)
+        k = np.repeat(lo, count) + np.arange(rows.size) - np.repeat(np.cumsum(count) - count,
+                                                                     count)
+        th = k * dtheta
+        d = ends[rows] - a
+        den = np.cos(th) * d[:, 1] - np.sin(th) * d[:, 0]
+        safe = np.abs(den) > _TINY  # a ray along the segment: the ends decide
+        r = (pa[0] * d[:, 1] - pa[1] * d[:, 0]) / np.where(safe, den, 1.0)
+        out = safe & (r > self.f[k % m] * (1 + 1e-12) + 1e-12)
+        ok[rows[out]] = False
+        return ok
 
     def is_arc(self) -> np.ndarray:
         """(m,) True where the boundary vertex lies on the arc of radius R (D_k >= R)."""

@@ -62,7 +62,8 @@ class FrontierPlanner:
         g.walls.add_scan(scan)
         self.route = []
         if self.explore and g.goal is not None and not g.goal_in_cell(current):
-            _, path = g.walls.distance(g.xy[current], g.goal)
+            value, path = g.walls.distance(g.xy[current], g.goal)
+            self._estimates[current] = _Estimate(value, path, g.walls.count)
             if len(path):
                 angle = _leaving_angle(g.cell(current), path)
                 if angle is not None:
@@ -116,33 +117,56 @@ class FrontierPlanner:
                     if measured >= MAX_MEASURED:
                         return self._path(parent, via)
                     measured += 1
-                est = self._estimate(via)
-                if not math.isfinite(est.value):  # the walls close the goal off from here
+                self._estimate(via)
+                value = self._lower(via, parent[via])
+                if not math.isfinite(value):  # the walls close the goal off from here
                     continue
-                if gn + est.value <= _key(heap):
+                if gn + value <= _key(heap):
                     return self._path(parent, via)
-                heapq.heappush(heap, (gn + est.value, next(tie), n, gn))
+                heapq.heappush(heap, (gn + value, next(tie), n, gn))
                 continue
             if n in closed:
                 continue
             closed.add(n)
-            if n in g.goal_links:
-                heapq.heappush(heap, (gn + g.goal_links[n], next(tie), -3 - n, gn))
-            elif explore and not visited[n]:
-                est = self._estimates.get(n)
-                lower = est.value if est else math.hypot(xy[n, 0] - gx, xy[n, 1] - gy)
+            if explore and not visited[n] and n not in g.goal_links:
+                lower = self._lower(n, parent[n])
                 if math.isfinite(lower):
                     heapq.heappush(heap, (gn + lower, next(tie), -3 - n, gn))
-            for m, c in g.adj[n].items():
-                if m in closed or not (explore or visited[m]):
-                    continue
-                gm = gn + c
+            ms = [m for m in g.adj[n] if m not in closed and (explore or visited[m])]
+            goal_link = g.goal_links.get(n)
+            # any angle (Theta*): straight from n's parent where n's cell holds the segment
+            pp = parent[n]
+            seen = np.zeros(len(ms) + 1, bool)
+            if pp != n and visited[n] and (ms or goal_link is not None):
+                seen = g.cell(n).holds(xy[pp], np.concatenate((xy[ms], goal[None])))
+            if goal_link is not None:
+                via_parent = cost[pp] + math.hypot(xy[pp, 0] - gx, xy[pp, 1] - gy)
+                heapq.heappush(heap, (via_parent if seen[-1] else gn + goal_link,
+                                      next(tie), -3 - n, gn))
+            for m, straight in zip(ms, seen.tolist(), strict=False):
+                if straight:
+                    gm, pm = cost[pp] + math.hypot(xy[pp, 0] - xy[m, 0], xy[pp, 1] - xy[m, 1]), pp
+                else:
+                    gm, pm = gn + g.adj[n][m], n
                 if gm < cost.get(m, math.inf):
                     cost[m] = gm
-                    parent[m] = n
+                    parent[m] = pm
                     heapq.heappush(heap, (gm + math.hypot(xy[m, 0] - gx, xy[m, 1] - gy),
                                           next(tie), m, gm))
         return []
+
+    def _lower(self, u: int, via: int) -> float:
+        """A lower bound of the frontier u's distance to the goal around the walls: its
+        last estimate (or the straight line), and the distance measured from the visited
+        node `via` less the straight way from there (inside via's cell, which no wall
+        crosses)."""
+        g = self.gmap
+        est = self._estimates.get(u)
+        lower = est.value if est else float(np.hypot(*(g.xy[u] - g.goal)))
+        at = self._estimates.get(via) if via != u else None
+        if at is not None:
+            lower = max(lower, at.value - float(np.hypot(*(g.xy[u] - g.xy[via]))))
+        return lower
 
     def _estimate(self, u: int) -> _Estimate:
         """The frontier u's wall distance to the goal, brought up to date: kept if no wall

@@ -42,17 +42,35 @@ def segment_in_cells(gmap: GraphMap, a, b) -> bool:
 
 def _chord_crossings(gmap: GraphMap, cells: np.ndarray, a: np.ndarray, ab: np.ndarray
                      ) -> np.ndarray:
-    """Parameters t in (0, 1) where a + t*ab crosses a boundary chord of one of `cells`."""
+    """Parameters t in (0, 1) where a + t*ab crosses a boundary chord of one of `cells`.
+
+    Seen from a cell's centre the segment sweeps an angle of at most pi; only the chords
+    within that sweep (one vertex more on each side, for rounding) can meet it."""
     m = gmap.params.m
-    th = np.arange(m) * (2 * np.pi / m)
-    u = np.column_stack((np.cos(th), np.sin(th)))
-    v = gmap.xy[cells][:, None, :] + gmap.f[cells][:, :, None] * u[None]  # (c, m, 2)
-    e = np.roll(v, -1, axis=1) - v
+    dtheta = 2 * np.pi / m
+    centre = gmap.xy[cells]
+    ta = np.arctan2(*(a - centre).T[::-1])
+    tb = np.arctan2(*(a + ab - centre).T[::-1])
+    sweep = np.mod(tb - ta + np.pi, 2 * np.pi) - np.pi
+    # an end at the centre has no direction: the other end's alone
+    at_a = np.hypot(*(a - centre).T) < 1e-12
+    ta = np.where(at_a, tb, ta)
+    sweep = np.where(at_a | (np.hypot(*(a + ab - centre).T) < 1e-12), 0.0, sweep)
+    lo = np.floor(np.minimum(ta, ta + sweep) / dtheta).astype(np.intp) - 1
+    count = np.floor(np.abs(sweep) / dtheta).astype(np.intp) + 3
+    rows = np.repeat(np.arange(len(cells)), count)
+    k = (np.repeat(lo, count) + np.arange(rows.size) - np.repeat(np.cumsum(count) - count, count)
+         ) % m
+    flat, base = gmap.f.reshape(-1), cells[rows] * m
+    f0, f1 = flat[base + k], flat[base + (k + 1) % m]
+    v = centre[rows] + f0[:, None] * np.column_stack((np.cos(k * dtheta), np.sin(k * dtheta)))
+    e = centre[rows] + f1[:, None] * np.column_stack((np.cos((k + 1) * dtheta),
+                                                      np.sin((k + 1) * dtheta))) - v
     w = v - a
-    den = ab[0] * e[..., 1] - ab[1] * e[..., 0]
+    den = ab[0] * e[:, 1] - ab[1] * e[:, 0]
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = (w[..., 0] * e[..., 1] - w[..., 1] * e[..., 0]) / den
-        s = (w[..., 0] * ab[1] - w[..., 1] * ab[0]) / den
+        t = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / den
+        s = (w[:, 0] * ab[1] - w[:, 1] * ab[0]) / den
     ok = (den != 0) & (t > 0) & (t < 1) & (s >= 0) & (s <= 1)
     return t[ok]
 

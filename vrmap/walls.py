@@ -150,20 +150,20 @@ class Walls:
 
     def _update_free(self, ids: np.ndarray) -> None:
         """Recompute which extended ends of the segments `ids` are free: not within TOUCH of
-        the inside of another extended segment among `ids` (a segment that continues a
-        wall, or crosses it). Segments that touch get one label."""
-        ext = self._ext[ids]
-        tips = ext.reshape(-1, 2)
+        the inside of another extended segment (one that continues a wall, or crosses it),
+        whether or not it is among `ids`. Segments that touch get one label."""
+        others = np.union1d(ids, self._around(self._seg[ids], TOUCH + EXTEND_SHARE * self.rho))
+        ext = self._ext[others]
+        tips = self._ext[ids].reshape(-1, 2)
         d, t = point_segment_distance(tips, ext, with_t=True)
-        own = np.repeat(np.arange(len(ids)), 2)
+        own = np.repeat(ids, 2)
         length = np.hypot(ext[:, 2] - ext[:, 0], ext[:, 3] - ext[:, 1])
         inside = (t * length > TOUCH) & ((1 - t) * length > TOUCH)
-        touch = d <= TOUCH
-        touch[np.arange(len(tips)), own] = False
+        touch = (d <= TOUCH) & (own[:, None] != others[None, :])
         self._free[ids] = ~(touch & inside).any(axis=1).reshape(-1, 2)
         a, b = np.nonzero(touch)
         label = self._label
-        for x, y in zip(ids[own[a]].tolist(), ids[b].tolist(), strict=True):
+        for x, y in zip(own[a].tolist(), others[b].tolist(), strict=True):
             lx, ly = label[x], label[y]
             if lx != ly:
                 label[: self.count][label[: self.count] == ly] = lx
