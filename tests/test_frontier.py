@@ -55,6 +55,25 @@ def test_a_seen_wall_in_front_of_the_near_frontier_sends_it_the_other_way():
     assert est_e > 20 and est_w > 20
 
 
+def test_a_frontier_behind_the_robot_is_taken_only_when_nothing_else_is_left():
+    # W lies straight behind S (its way to the goal runs back past S): 0.8 + 6.8 = 7.6
+    # beats N's 2 + 6.32 = 8.32, yet going to W can only show more of a way S already has
+    gmap, s, _, w = fork()
+    a = gmap.add_node(0.0, 1.0)
+    round_cell(gmap, a, 1.0)
+    n = gmap.add_node(0.0, 2.0)
+    gmap.link(s, a)
+    gmap.link(a, n)
+    gmap.adj[s].pop(1)  # E (node 1) gone: W and N are the frontiers
+    gmap.adj[1].clear()
+    planner = FrontierPlanner(gmap)
+    assert planner.reachable(s) and planner.route[-1] == n
+    gmap.adj[a].pop(n)  # N out of reach: W it is
+    gmap.adj[n].clear()
+    planner = FrontierPlanner(gmap)
+    assert planner.reachable(s) and planner.route == [s, w]
+
+
 def test_a_goal_walled_in_on_every_side_is_unreachable_at_once():
     gmap, s, _, _ = fork(goal=(5.0, 5.0))
     box = [(4, 4, 6, 4), (6, 4, 6, 6), (6, 6, 4, 6), (4, 6, 4, 4)]

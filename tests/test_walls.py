@@ -63,6 +63,15 @@ def test_a_joint_stays_closed_when_walls_are_added_nearby_later():
     assert length == pytest.approx(2 * math.hypot(1.0 + EXT, 1.0), rel=1e-6)
 
 
+def test_no_way_slips_between_two_walls_that_overlap_side_by_side():
+    # one wall seen twice, the pieces 2 cm apart where they overlap: far narrower than the
+    # robot, so the way from below to above goes round an outer end
+    walls = walls_of((0.0, 0.0, 1.0, 0.0), (0.8, 0.02, 2.0, 0.02))
+    assert walls.slit > 0.02
+    length, _ = walls.distance((1.0, -1.0), (1.0, 1.0))
+    assert length == pytest.approx(2 * math.hypot(1.0 + EXT, 1.0), rel=1e-3)  # west end
+
+
 def test_a_closed_box_of_walls_makes_the_goal_unreachable():
     box = [(0, 0, 2, 0), (2, 0, 2, 2), (2, 2, 0, 2), (0, 2, 0, 0)]
     length, path = walls_of(*box).distance((5, 5), (1, 1))

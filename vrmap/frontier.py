@@ -30,6 +30,9 @@ MAX_MEASURED = 8
 """Wall distances measured afresh per search at most; past that a frontier's lower bound
 (straight line, or a distance measured before new walls came) stands as its estimate, so a
 decision's cost stays bounded on a large map (the search stays optimistic)."""
+BEHIND = 0.9
+"""A frontier whose distance to the goal exceeds the current node's by this share of the
+straight way between them or more is behind it (`FrontierPlanner._behind`)."""
 LEAVE_STEP = 0.02
 """Sampling step along the way to the goal when finding where it leaves a cell, m."""
 
@@ -62,8 +65,7 @@ class FrontierPlanner:
         g.walls.add_scan(scan)
         self.route = []
         if self.explore and g.goal is not None and not g.goal_in_cell(current):
-            value, path = g.walls.distance(g.xy[current], g.goal)
-            self._estimates[current] = _Estimate(value, path, g.walls.count)
+            path = self._estimate(current).path
             if len(path):
                 angle = _leaving_angle(g.cell(current), path)
                 if angle is not None:
@@ -105,6 +107,8 @@ class FrontierPlanner:
         parent = {start: start}
         closed = set()
         measured = 0
+        behind = None
+        """The best frontier whose way to the goal leads back past `start`."""
         heap = [(math.hypot(xy[start, 0] - gx, xy[start, 1] - gy), next(tie), start, 0.0)]
         while heap:
             _, _, n, gn = heapq.heappop(heap)
@@ -121,9 +125,12 @@ class FrontierPlanner:
                 value = self._lower(via, parent[via])
                 if not math.isfinite(value):  # the walls close the goal off from here
                     continue
-                if gn + value <= _key(heap):
+                if gn + value > _key(heap):
+                    heapq.heappush(heap, (gn + value, next(tie), n, gn))
+                elif not self._behind(start, via, value):
                     return self._path(parent, via)
-                heapq.heappush(heap, (gn + value, next(tie), n, gn))
+                elif behind is None:
+                    behind = self._path(parent, via)
                 continue
             if n in closed:
                 continue
@@ -153,7 +160,17 @@ class FrontierPlanner:
                     parent[m] = pm
                     heapq.heappush(heap, (gm + math.hypot(xy[m, 0] - gx, xy[m, 1] - gy),
                                           next(tie), m, gm))
-        return []
+        return behind or []
+
+    def _behind(self, start: int, u: int, value: float) -> bool:
+        """True if the frontier u, `value` from the goal around the walls, lies behind
+        `start`: its way to the goal runs back (almost) straight past start, so driving to
+        u can only show more of a way that start already has."""
+        if u == start:
+            return False
+        here = self._estimate(start)
+        away = float(np.hypot(*(self.gmap.xy[u] - self.gmap.xy[start])))
+        return value >= here.value + BEHIND * away
 
     def _lower(self, u: int, via: int) -> float:
         """A lower bound of the frontier u's distance to the goal around the walls: its
@@ -169,8 +186,8 @@ class FrontierPlanner:
         return lower
 
     def _estimate(self, u: int) -> _Estimate:
-        """The frontier u's wall distance to the goal, brought up to date: kept if no wall
-        added since crosses its path, else measured again."""
+        """Node u's wall distance to the goal, brought up to date: kept if no wall added
+        since crosses its path, else measured again."""
         g = self.gmap
         walls = g.walls
         est = self._estimates.get(u)

@@ -38,8 +38,9 @@ SHORTEST = 0.15
 """A new piece shorter than this is not stored, m (its neighbours, lengthened for planning,
 cover it)."""
 TOUCH = 0.01
-"""A segment end this close to the inside of another segment is not a free end: no shortest
-path bends there, and a path bent there could slip between two walls that overlap, m."""
+"""A segment end this close to the inside of another segment is not a free end (at least;
+see `Walls.slit`): no shortest path bends there, and a path bent there could slip between
+two walls that overlap, m."""
 SAMPLE = 0.1
 """Spacing of the samples tested for duplicates, m."""
 EXTEND_SHARE = 0.9
@@ -57,6 +58,10 @@ class Walls:
 
     def __init__(self, rho: float) -> None:
         self.rho = float(rho)
+        self.slit = max(TOUCH, (2 - EXTEND_SHARE - JOIN_SHARE) * self.rho - SIMPLIFY)
+        """Two walls closer than this leave no way between them, m: a lengthened end lies
+        within EXTEND_SHARE rho of a hit, a point inside a segment within JOIN_SHARE rho +
+        SIMPLIFY of one, and a C-space path keeps rho from both hits."""
         self.count = 0
         self._seg = np.zeros((64, 4))
         self._ext = np.zeros((64, 4))
@@ -136,7 +141,7 @@ class Walls:
         for i, (x, y) in enumerate(mid.tolist(), lo):
             self._index.insert(i, x, y)
         self.count += k
-        self._update_free(self._around(new, TOUCH + EXTEND_SHARE * self.rho))
+        self._update_free(self._around(new, self.slit + EXTEND_SHARE * self.rho))
         return k
 
     def _around(self, segs: np.ndarray, margin: float) -> np.ndarray:
@@ -149,17 +154,19 @@ class Walls:
                                   reach + MAX_LENGTH / 2 + margin + EXTEND_SHARE * self.rho)
 
     def _update_free(self, ids: np.ndarray) -> None:
-        """Recompute which extended ends of the segments `ids` are free: not within TOUCH of
-        the inside of another extended segment (one that continues a wall, or crosses it),
-        whether or not it is among `ids`. Segments that touch get one label."""
-        others = np.union1d(ids, self._around(self._seg[ids], TOUCH + EXTEND_SHARE * self.rho))
+        """Recompute which extended ends of the segments `ids` are free: not within `slit`
+        of the inside of another extended segment (one that continues a wall, runs beside
+        it or crosses it), whether or not it is among `ids`. Segments that touch get one
+        label."""
+        others = np.union1d(ids, self._around(self._seg[ids],
+                                              self.slit + EXTEND_SHARE * self.rho))
         ext = self._ext[others]
         tips = self._ext[ids].reshape(-1, 2)
         d, t = point_segment_distance(tips, ext, with_t=True)
         own = np.repeat(ids, 2)
         length = np.hypot(ext[:, 2] - ext[:, 0], ext[:, 3] - ext[:, 1])
         inside = (t * length > TOUCH) & ((1 - t) * length > TOUCH)
-        touch = (d <= TOUCH) & (own[:, None] != others[None, :])
+        touch = (d <= self.slit) & (own[:, None] != others[None, :])
         self._free[ids] = ~(touch & inside).any(axis=1).reshape(-1, 2)
         a, b = np.nonzero(touch)
         label = self._label
