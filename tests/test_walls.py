@@ -72,6 +72,15 @@ def test_no_way_slips_between_two_walls_that_overlap_side_by_side():
     assert length == pytest.approx(2 * math.hypot(1.0 + EXT, 1.0), rel=1e-3)  # west end
 
 
+def test_a_way_bends_round_a_wall_end_that_sticks_out_a_little_past_another():
+    # a short tilted piece crosses a long wall, its lengthened end 5 cm out on the west:
+    # the slit next to it is closed, yet a way down the west side bends round that end
+    walls = walls_of((0.0, 0.0, 0.0, 2.0), (0.03, 1.0, -0.01, 1.3))
+    length, path = walls.distance((-0.03, 2.5), (-0.03, 0.5))
+    assert length == pytest.approx(2.0, abs=0.01)
+    assert len(path) == 3 and path[1, 0] < -0.04
+
+
 def test_a_closed_box_of_walls_makes_the_goal_unreachable():
     box = [(0, 0, 2, 0), (2, 0, 2, 2), (2, 2, 0, 2), (0, 2, 0, 0)]
     length, path = walls_of(*box).distance((5, 5), (1, 1))

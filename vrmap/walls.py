@@ -66,6 +66,11 @@ class Walls:
         self._seg = np.zeros((64, 4))
         self._ext = np.zeros((64, 4))
         self._free = np.zeros((64, 2), bool)
+        self._bridge = np.full((64, 2, 4), np.nan)
+        """Per extended end: the segment from it to the nearest point of a wall within
+        `slit` (NaN: none). It blocks the way between them and is no corner to bend at."""
+        self._corner = np.zeros((64, 2, 2))
+        """Per extended end: where a way round it bends (its tip, or just past it)."""
         self._label = np.zeros(64, int)
         """Touching segments share a label (a wall that continues from one to the next)."""
         self._index = GridIndex(_INDEX_CELL)
@@ -82,7 +87,7 @@ class Walls:
 
     def reserved_bytes(self) -> int:
         """Bytes the arrays hold in reserve for segments not yet stored."""
-        rows = (self._seg, self._ext, self._free, self._label)
+        rows = (self._seg, self._ext, self._free, self._bridge, self._corner, self._label)
         return (len(self._seg) - self.count) * sum(a[0].nbytes for a in rows)
 
     # ----- building ---------------------------------------------------------------------
@@ -132,6 +137,8 @@ class Walls:
             self._seg = np.concatenate((self._seg, np.zeros_like(self._seg)))
             self._ext = np.concatenate((self._ext, np.zeros_like(self._ext)))
             self._free = np.concatenate((self._free, np.zeros_like(self._free)))
+            self._bridge = np.concatenate((self._bridge, np.full_like(self._bridge, np.nan)))
+            self._corner = np.concatenate((self._corner, np.zeros_like(self._corner)))
             self._label = np.concatenate((self._label, np.zeros_like(self._label)))
         lo = self.count
         self._label[lo:lo + k] = np.arange(lo, lo + k)
@@ -154,9 +161,10 @@ class Walls:
                                   reach + MAX_LENGTH / 2 + margin + EXTEND_SHARE * self.rho)
 
     def _update_free(self, ids: np.ndarray) -> None:
-        """Recompute which extended ends of the segments `ids` are free: not within `slit`
-        of the inside of another extended segment (one that continues a wall, runs beside
-        it or crosses it), whether or not it is among `ids`. Segments that touch get one
+        """Recompute, for the extended ends of the segments `ids`, which are free (not
+        within TOUCH of the inside of another extended segment, one that continues the
+        wall or crosses it) and the bridge of each free end within `slit` of another
+        (whether or not it is among `ids`). Segments that touch or are bridged get one
         label."""
         others = np.union1d(ids, self._around(self._seg[ids],
                                               self.slit + EXTEND_SHARE * self.rho))
@@ -164,11 +172,24 @@ class Walls:
         tips = self._ext[ids].reshape(-1, 2)
         d, t = point_segment_distance(tips, ext, with_t=True)
         own = np.repeat(ids, 2)
+        d[own[:, None] == others[None, :]] = np.inf
         length = np.hypot(ext[:, 2] - ext[:, 0], ext[:, 3] - ext[:, 1])
         inside = (t * length > TOUCH) & ((1 - t) * length > TOUCH)
-        touch = (d <= self.slit) & (own[:, None] != others[None, :])
-        self._free[ids] = ~(touch & inside).any(axis=1).reshape(-1, 2)
-        a, b = np.nonzero(touch)
+        free = ~((d <= TOUCH) & inside).any(axis=1)
+        self._free[ids] = free.reshape(-1, 2)
+        near = np.where(inside, d, np.inf).argmin(axis=1)
+        rows = np.arange(len(tips))
+        bridged = free & (d[rows, near] <= self.slit) & inside[rows, near]
+        foot = ext[near, :2] + t[rows, near][:, None] * (ext[near, 2:] - ext[near, :2])
+        self._bridge[ids] = np.where(bridged[:, None], np.concatenate((tips, foot), axis=1),
+                                     np.nan).reshape(-1, 2, 4)
+        # a bridged end is bent round TOUCH past its tip, outside the bridge: a way from
+        # there into the slit crosses the bridge
+        seg = self._ext[ids]
+        out = np.stack((seg[:, :2] - seg[:, 2:], seg[:, 2:] - seg[:, :2]), axis=1)
+        out /= np.maximum(np.linalg.norm(out, axis=2, keepdims=True), 1e-12)
+        self._corner[ids] = seg.reshape(-1, 2, 2) + TOUCH * bridged.reshape(-1, 2, 1) * out
+        a, b = np.nonzero(d <= self.slit)
         label = self._label
         for x, y in zip(own[a].tolist(), others[b].tolist(), strict=True):
             lx, ly = label[x], label[y]
@@ -205,26 +226,36 @@ class Walls:
 
     def crossed(self, a: np.ndarray, b: np.ndarray, first: int = 0) -> np.ndarray:
         """(k,) True where the leg a[i]-b[i] properly crosses an extended wall numbered
-        `first` or later."""
-        return crossings(np.atleast_2d(a), np.atleast_2d(b), self._ext[first:self.count]
-                         ).any(axis=1)
+        `first` or later, or one of its bridges."""
+        blocks, _ = self._blocks(np.arange(first, self.count))
+        return crossings(np.atleast_2d(a), np.atleast_2d(b), blocks).any(axis=1)
+
+    def _blocks(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The extended segments `ids` and their bridges, (k, 4), and the id each is of."""
+        bridges = self._bridge[ids].reshape(-1, 4)
+        has = ~np.isnan(bridges[:, 0])
+        return (np.concatenate((self._ext[ids], bridges[has])),
+                np.concatenate((ids, np.repeat(ids, 2)[has])))
 
     def distance(self, p, q) -> tuple[float, np.ndarray]:
-        """Length of the shortest path from p to q crossing no extended wall, and its
-        vertices ((j, 2), p first); inf and an empty path if the walls close q off.
+        """Length of the shortest path from p to q crossing no extended wall and no
+        bridge, and its vertices ((j, 2), p first); inf and an empty path if the walls
+        close q off.
 
         Only walls the path would cross are taken into account, added round by round:
         the shortest path around a subset of the walls is never longer than around all of
         them, and the first such path that crosses none of the others is the answer.
         """
         p, q = np.asarray(p, float), np.asarray(q, float)
-        walls, free = self.extended, self._free[: self.count]
+        free = self._free[: self.count]
+        blocks, owner = self._blocks(np.arange(self.count))
         active = np.zeros(0, int)
         length, path = float(np.hypot(*(q - p))), np.stack((p, q))
         while True:
             if not math.isfinite(length):
                 return length, path
-            hit = crossings(path[:-1], path[1:], walls).any(axis=0)
+            hit = np.zeros(self.count, bool)
+            hit[owner[crossings(path[:-1], path[1:], blocks).any(axis=0)]] = True
             hit[active] = False
             if not hit.any():
                 return length, path
@@ -233,7 +264,8 @@ class Walls:
             hit |= np.isin(label, label[hit])
             hit[active] = False
             active = np.concatenate((active, np.flatnonzero(hit)))
-            length, path = _shortest_around(p, q, walls[active], free[active])
+            length, path = _shortest_around(p, q, self._corner[active], free[active],
+                                            self._blocks(active)[0])
 
 
 def crossings(a: np.ndarray, b: np.ndarray, segs: np.ndarray) -> np.ndarray:
@@ -261,14 +293,16 @@ def point_segment_distance(pts: np.ndarray, segs: np.ndarray, with_t: bool = Fal
     return (d, t) if with_t else d
 
 
-def _shortest_around(p: np.ndarray, q: np.ndarray, walls: np.ndarray, free: np.ndarray
-                     ) -> tuple[float, np.ndarray]:
-    """A* from p to q over the visibility graph of p, q and the free ends of `walls`
-    ((w, 4); `free` (w, 2) marks the free ends); Euclidean heuristic."""
-    pts = np.concatenate((p[None], q[None], walls.reshape(-1, 2)[free.reshape(-1)]))
+def _shortest_around(p: np.ndarray, q: np.ndarray, corners: np.ndarray, free: np.ndarray,
+                     blocks: np.ndarray) -> tuple[float, np.ndarray]:
+    """A* from p to q over the visibility graph of p, q and the free ends of the walls
+    (`corners` (w, 2, 2): where a way bends round each end; `free` (w, 2) marks the free
+    ends), legs crossing none of `blocks` ((k, 4): the walls and their bridges);
+    Euclidean heuristic."""
+    pts = np.concatenate((p[None], q[None], corners.reshape(-1, 2)[free.reshape(-1)]))
     n = len(pts)
     i, j = _pairs(n)
-    ok = ~crossings(pts[i], pts[j], walls).any(axis=1)
+    ok = ~crossings(pts[i], pts[j], blocks).any(axis=1)
     i, j = i[ok].tolist(), j[ok].tolist()
     length = np.hypot(*(pts[j] - pts[i]).T).tolist()
     adj: list[list[tuple[int, float]]] = [[] for _ in range(n)]
