@@ -30,9 +30,10 @@ MAX_MEASURED = 8
 """Wall distances measured afresh per search at most; past that a frontier's lower bound
 (straight line, or a distance measured before new walls came) stands as its estimate, so a
 decision's cost stays bounded on a large map (the search stays optimistic)."""
-BEHIND = 0.9
+BEHIND = math.cos(math.pi / 4)
 """A frontier whose distance to the goal exceeds the current node's by this share of the
-straight way between them or more is behind it (`FrontierPlanner._behind`)."""
+straight way between them or more is behind it (`FrontierPlanner._behind`): in the open,
+it lies more than 135 degrees off the way to the goal."""
 LEAVE_STEP = 0.02
 """Sampling step along the way to the goal when finding where it leaves a cell, m."""
 
