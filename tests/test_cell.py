@@ -142,3 +142,20 @@ def test_holds_a_chord_of_a_square_but_not_one_past_a_notch():
     assert square.holds(a, ends).tolist() == [True, True, False]
     notched = Cell(np.zeros(2), float(f.max()), np.where(np.abs(th - np.pi / 2) < 0.05, 0.5, f))
     assert notched.holds(a, ends).tolist() == [False, True, False]
+
+
+def test_bend_turns_round_a_notch_the_straight_way_cuts():
+    m = 360
+    th = np.arange(m) * (2 * np.pi / m)
+    f = 1 / np.maximum(np.abs(np.cos(th)), np.abs(np.sin(th)))
+    # the square with a notch reaching in from the top edge, 0.05 rad wide
+    notched = Cell(np.zeros(2), float(f.max()), np.where(np.abs(th - np.pi / 2) < 0.05, 0.5, f))
+    a, b = np.array([-0.9, 0.9]), np.array([0.9, 0.9])
+    assert not notched.holds(a, b[None])[0]
+    corner = notched.bend(a, b, 0.0)
+    assert notched.holds(a, corner[None])[0] and notched.holds(b, corner[None])[0]
+    length = np.hypot(*(corner - a)) + np.hypot(*(corner - b))
+    # round the notch's tip at (0, 0.5), on a ray at 0.9 of its radius: 2 * |(0.9, 0.45)|
+    # = 2.01, against 2.55 through the centre
+    assert length == pytest.approx(2 * np.hypot(0.9, 0.45), abs=0.01)
+    assert notched.bend(a, np.array([-0.5, -0.9]), 0.0) is not None  # nothing in the way

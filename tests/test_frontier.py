@@ -74,6 +74,28 @@ def test_a_frontier_behind_the_robot_is_taken_only_when_nothing_else_is_left():
     assert planner.reachable(s) and planner.route == [s, w]
 
 
+def test_between_two_nodes_of_a_cell_it_turns_round_a_notch_not_through_the_centre():
+    gmap = GraphMap(Params(m=360))
+    th = np.arange(360) * (2 * np.pi / 360)
+    square = 1.2 / np.maximum(np.abs(np.cos(th)), np.abs(np.sin(th)))
+    c = gmap.add_node(0.0, 0.0)  # a square cell with a notch reaching in from the top
+    gmap.set_cell(c, Cell(gmap.xy[c], float(square.max()),
+                          np.where(np.abs(th - np.pi / 2) < 0.05, 0.5, square)))
+    a, b = gmap.add_node(-0.9, 0.9), gmap.add_node(0.9, 0.9)
+    round_cell(gmap, a, 0.1)
+    gmap.link(c, a)
+    gmap.link(c, b)
+    gmap.set_goal((0.9, 4.0))
+    planner = FrontierPlanner(gmap)
+    assert planner.reachable(a) and planner.next(a) == b
+    (corner,) = planner.via()
+    cell = gmap.cell(c)
+    assert cell.holds(gmap.xy[a], np.array([corner]))[0]
+    assert cell.holds(gmap.xy[b], np.array([corner]))[0]
+    way = math.dist(gmap.xy[a], corner) + math.dist(corner, gmap.xy[b])
+    assert way < 0.8 * (math.dist(gmap.xy[a], (0, 0)) + math.dist((0, 0), gmap.xy[b]))
+
+
 def test_a_goal_walled_in_on_every_side_is_unreachable_at_once():
     gmap, s, _, _ = fork(goal=(5.0, 5.0))
     box = [(4, 4, 6, 4), (6, 4, 6, 6), (6, 6, 4, 6), (4, 6, 4, 4)]

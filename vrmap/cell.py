@@ -14,6 +14,8 @@ MAX_ITERATIONS = 200
 MIN_CHANGE = 1e-9
 """The loop also stops when R_i changes by less than this, m."""
 _TINY = np.finfo(float).tiny
+BEND_SHARES = np.array([1.0, 0.9, 0.8, 0.7, 0.6, 0.5])
+"""Where on a vertex's ray `Cell.bend` tries a corner, as shares of the vertex radius."""
 _RADIAL = 1e-12
 """An end this close to the centre has no direction, m."""
 
@@ -151,6 +153,30 @@ class Cell:
         out = safe & (r > self.f[k % m] * (1 + 1e-12) + 1e-12)
         ok[rows[out]] = False
         return ok
+
+    def bend(self, a, b, margin: float) -> np.ndarray | None:
+        """The corner X of the shortest two-leg way a-X-b inside the cell, X taken on the
+        rays of the vertices that the segment a-b sweeps past (seen from the centre), at
+        BEND_SHARES of their radius less `margin` m; None if no such way is held. For two
+        points of the cell whose straight segment leaves it round an obstacle that reaches
+        in."""
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        m, dtheta = self.m, 2 * np.pi / self.m
+        ta = math.atan2(*(a - self.center)[::-1])
+        sweep = (math.atan2(*(b - self.center)[::-1]) - ta + np.pi) % (2 * np.pi) - np.pi
+        first = ta + min(sweep, 0.0)
+        k = np.arange(math.ceil(first / dtheta), math.floor((first + abs(sweep)) / dtheta) + 1)
+        r = (np.outer(BEND_SHARES, self.f[k % m]) - margin).reshape(-1)
+        k = np.tile(k, len(BEND_SHARES))
+        k, r = k[r > 0], r[r > 0]
+        corners = self.center + r[:, None] * np.column_stack((np.cos(k * dtheta),
+                                                              np.sin(k * dtheta)))
+        held = self.holds(a, corners) & self.holds(b, corners)
+        if not held.any():
+            return None
+        corners = corners[held]
+        length = np.hypot(*(corners - a).T) + np.hypot(*(corners - b).T)
+        return corners[int(np.argmin(length))]
 
     def is_arc(self) -> np.ndarray:
         """(m,) True where the boundary vertex lies on the arc of radius R (D_k >= R)."""

@@ -34,6 +34,9 @@ BEHIND = math.cos(math.pi / 4)
 """A frontier whose distance to the goal exceeds the current node's by this share of the
 straight way between them or more is behind it (`FrontierPlanner._behind`): in the open,
 it lies more than 135 degrees off the way to the goal."""
+BEND_SAVES = 0.2
+"""A turn inside a visited cell replaces the way through its centre when it is at least
+this share shorter."""
 LEAVE_STEP = 0.02
 """Sampling step along the way to the goal when finding where it leaves a cell, m."""
 
@@ -58,6 +61,7 @@ class FrontierPlanner:
         self.route: list[int] = []
         """Nodes still to drive through, the current one first."""
         self._estimates: dict[int, _Estimate] = {}
+        self._via: list[tuple[float, float]] = []
 
     def observe(self, current: int, scan) -> None:
         """After `current` was expanded from `scan`: store the walls it saw, add a frontier
@@ -88,10 +92,35 @@ class FrontierPlanner:
         visited cells (or the next one)."""
         if not self.reachable(current):
             raise RuntimeError("no route: ask reachable() first")
-        points = np.array([self.gmap.position(n) for n in self.route])
-        j = pull(self.gmap, points, farthest=not self.explore)
+        g = self.gmap
+        points = np.array([g.position(n) for n in self.route])
+        j = pull(g, points, farthest=not self.explore)
+        self._via = []
+        if self.explore and j == 1 and len(self.route) > 2 and g.visited[self.route[1]]:
+            corner = self._bend(current, self.route[1], self.route[2])
+            if corner is not None:  # round the corner, not through the centre
+                self._via, j = [(float(corner[0]), float(corner[1]))], 2
         self.route = self.route[j:]
         return self.route[0]
+
+    def via(self) -> list[tuple[float, float]]:
+        """Points to drive through on the way to the node `next` gave (map frame, m)."""
+        return self._via
+
+    def _bend(self, a: int, c: int, b: int) -> np.ndarray | None:
+        """Where to turn going from a to b inside the visited cell c, if that way is at
+        least BEND_SAVES shorter than through c's centre; None otherwise."""
+        g = self.gmap
+        cell = g.cell(c)
+        pa, pb = g.position(a), g.position(b)
+        if not cell.contains(np.stack((pa, pb))).all():
+            return None
+        corner = cell.bend(pa, pb, g.params.inset)
+        if corner is None:
+            return None
+        via = np.hypot(*(corner - pa)) + np.hypot(*(corner - pb))
+        through = np.hypot(*(cell.center - pa)) + np.hypot(*(cell.center - pb))
+        return corner if via <= (1 - BEND_SAVES) * through else None
 
     # ----- the search -------------------------------------------------------------------
 

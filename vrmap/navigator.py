@@ -103,6 +103,7 @@ class Navigator:
                     planner.observe(current, scan)
                 else:
                     t0 = time.perf_counter()
+                via = []
                 if gmap.goal_in_cell(current):
                     decisions.append(time.perf_counter() - t0)
                     target, nxt = goal, GOAL
@@ -112,24 +113,30 @@ class Navigator:
                     break
                 else:
                     nxt = planner.next(current)
+                    via = planner.via()
                     decisions.append(time.perf_counter() - t0)
                     target = tuple(gmap.position(nxt))
                 if self.observer:
                     self.observer(gmap, current)
-                if moves >= run.max_moves:
-                    break
-                result = base.move_to(*target)
-                moves += 1
-                travelled += result.travelled_m
-                if result.status != "arrived":
-                    base.stop()
-                    status, message = "fault", result.message or f"move ended: {result.status}"
-                    break
-                waypoints.append((float(target[0]), float(target[1])))
-                if nxt == GOAL:
-                    status, message = "reached", "goal reached"
-                    break
-                current = nxt
+                for point in [*via, target]:
+                    if moves >= run.max_moves:
+                        break
+                    result = base.move_to(*point)
+                    moves += 1
+                    travelled += result.travelled_m
+                    if result.status != "arrived":
+                        base.stop()
+                        status = "fault"
+                        message = result.message or f"move ended: {result.status}"
+                        break
+                    waypoints.append((float(point[0]), float(point[1])))
+                else:
+                    if nxt == GOAL:
+                        status, message = "reached", "goal reached"
+                        break
+                    current = nxt
+                    continue
+                break
         finally:
             gmap.clear_goal()
         return RunResult(

@@ -3,8 +3,9 @@
 `rtastar`: the paper's Real-Time A* (SPEC.md), one decision per node from local
 information. `frontier`: `vrmap.frontier.FrontierPlanner`, a global search that is
 optimistic only about space no cell has seen. Both answer `reachable(current)` (False: the
-goal is unreachable from here) and `next(current)` (the node to drive to), and are told of
-each scan the map was grown from (`observe`).
+goal is unreachable from here) and `next(current)` (the node to drive to, through the points
+`via()` gives, inside visited cells), and are told of each scan the map was grown from
+(`observe`).
 """
 
 from __future__ import annotations
@@ -40,6 +41,9 @@ class RTAStarPlanner:
 
     def observe(self, current: int, scan) -> None:
         pass
+
+    def via(self) -> list[tuple[float, float]]:
+        return []
 
     @staticmethod
     def unreachable(explore: bool) -> str:
