@@ -6,8 +6,9 @@ import pytest
 import shapely
 
 from robot.description import SETTINGS
-from vrmap import mapfile
+from vrmap import mapfile, navigator
 from vrmap.errors import SettingError
+from vrmap.frontier import FrontierPlanner
 from vrmap.graphmap import GraphMap
 from vrmap.navigator import Navigator
 from vrmap.params import Params, RunSettings
@@ -109,6 +110,31 @@ def test_move_budget_ends_with_step_limit(lab):
     result = Navigator(PlanarBase(obstacles, bounds, start), GraphMap(Params()),
                        RunSettings(max_moves=3)).run(goal)
     assert result.status == "step_limit" and result.moves == 3
+
+
+def test_the_base_drives_through_the_points_the_planner_gives_on_the_way(lab, monkeypatch):
+    obstacles, bounds, start, goal, _ = lab
+    vias = []
+
+    class Halfway(FrontierPlanner):
+        """Through the middle of every straight move to a node."""
+
+        def next(self, current):
+            nxt = super().next(current)
+            self.at = (self.gmap.xy[current] + self.gmap.position(nxt)) / 2
+            return nxt
+
+        def via(self):
+            vias.append(tuple(self.at.tolist()))
+            return [vias[-1]]
+
+    monkeypatch.setitem(navigator.PLANNERS, "frontier", Halfway)
+    result = Navigator(PlanarBase(obstacles, bounds, start), GraphMap(Params()),
+                       RunSettings(planner="frontier")).run(goal)
+    assert result.status == "reached" and vias
+    assert set(vias) <= set(result.waypoints)
+    assert result.moves == len(result.waypoints) - 1 == 2 * len(vias) + 1  # + the goal
+    assert clearance(obstacles, bounds, result.waypoints) >= Params().rho - CLEARANCE
 
 
 def test_a_failed_move_ends_the_run_as_fault(lab):
