@@ -7,8 +7,11 @@ links ends in a sink reached from
 - an unvisited node (a frontier: its cell is unknown), at a lower bound of the rest of the
   way that respects every wall seen so far (`Walls.distance`).
 
-The route is that search's cheapest; the robot drives it, shortened through the visited
-cells (`shortcut`), and searches again once it has visited a new node. A wall distance is
+Costs are any-angle inside visited cells (Theta*), and a frontier behind the robot (its way
+to the goal runs back past it) is taken only when nothing else is left. The route is that
+search's cheapest; the robot drives it, shortened through the visited cells (`shortcut`),
+turning round a corner inside a cell rather than through its centre (`via`), and searches
+again once it has visited a new node (docs/method.md, "How it decides"). A wall distance is
 computed only when the search reaches it at the top of its queue and the one it holds is
 stale: walls are only ever added, so an old distance is still a lower bound, and it is
 still exact if no new wall crosses the path it was measured along.
