@@ -133,22 +133,16 @@ class Cell:
         inside = self.contains(np.concatenate((a[None], ends)))
         ok = inside[1:] & inside[0]
         m, dtheta = self.m, 2 * np.pi / self.m
-        pa, pb = a - self.center, ends - self.center
-        ta = math.atan2(pa[1], pa[0])
-        sweep = np.mod(np.arctan2(pb[:, 1], pb[:, 0]) - ta + np.pi, 2 * np.pi) - np.pi
-        first = ta + np.minimum(sweep, 0.0)
+        first, width = swept(self.center, a, ends)
         lo = np.ceil(first / dtheta).astype(np.intp)
-        count = np.clip(np.floor((first + np.abs(sweep)) / dtheta).astype(np.intp) - lo + 1, 0, m)
-        if math.hypot(*pa) < _RADIAL:  # from the centre: a ray, its end decides
-            count[:] = 0
-        count[np.hypot(pb[:, 0], pb[:, 1]) < _RADIAL] = 0
-        rows = np.repeat(np.arange(len(ends)), count)
-        k = np.repeat(lo, count) + np.arange(rows.size) - np.repeat(np.cumsum(count) - count,
-                                                                     count)
+        count = np.clip(np.floor((first + width) / dtheta).astype(np.intp) - lo + 1, 0, m)
+        count[width == 0] = 0  # a ray from the centre or along one: its ends decide
+        rows, k = ragged_ranges(lo, count)
         th = k * dtheta
         d = ends[rows] - a
         den = np.cos(th) * d[:, 1] - np.sin(th) * d[:, 0]
         safe = np.abs(den) > _TINY  # a ray along the segment: the ends decide
+        pa = a - self.center
         r = (pa[0] * d[:, 1] - pa[1] * d[:, 0]) / np.where(safe, den, 1.0)
         out = safe & (r > self.f[k % m] * (1 + 1e-12) + 1e-12)
         ok[rows[out]] = False
@@ -162,10 +156,8 @@ class Cell:
         in."""
         a, b = np.asarray(a, float), np.asarray(b, float)
         m, dtheta = self.m, 2 * np.pi / self.m
-        ta = math.atan2(*(a - self.center)[::-1])
-        sweep = (math.atan2(*(b - self.center)[::-1]) - ta + np.pi) % (2 * np.pi) - np.pi
-        first = ta + min(sweep, 0.0)
-        k = np.arange(math.ceil(first / dtheta), math.floor((first + abs(sweep)) / dtheta) + 1)
+        first, width = (float(v) for v in swept(self.center, a, b))
+        k = np.arange(math.ceil(first / dtheta), math.floor((first + width) / dtheta) + 1)
         r = (np.outer(BEND_SHARES, self.f[k % m]) - margin).reshape(-1)
         k = np.tile(k, len(BEND_SHARES))
         k, r = k[r > 0], r[r > 0]
@@ -197,6 +189,27 @@ class Cell:
 
     def to_shapely(self) -> shapely.Polygon:
         return shapely.Polygon(self.vertices())
+
+
+def swept(centres: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The angle the segment a-b sweeps, seen from each centre: its first direction and its
+    width (rad, at most pi). Centres (..., 2), a and b (..., 2), broadcast together. Where an
+    end lies at the centre it has no direction: the other end's, width 0."""
+    pa, pb = a - centres, b - centres
+    ta = np.arctan2(pa[..., 1], pa[..., 0])
+    tb = np.arctan2(pb[..., 1], pb[..., 0])
+    at_a = np.hypot(pa[..., 0], pa[..., 1]) < _RADIAL
+    at_b = np.hypot(pb[..., 0], pb[..., 1]) < _RADIAL
+    sweep = np.where(at_a | at_b, 0.0, np.mod(tb - ta + np.pi, 2 * np.pi) - np.pi)
+    return np.where(at_a, tb, ta) + np.minimum(sweep, 0.0), np.abs(sweep)
+
+
+def ragged_ranges(lo: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ranges lo[i], lo[i] + 1, ..., lo[i] + count[i] - 1 one after the other: for each
+    value, the i it belongs to and the value."""
+    rows = np.repeat(np.arange(len(lo)), count)
+    start = np.repeat(np.cumsum(count) - count, count)
+    return rows, np.repeat(lo, count) + np.arange(rows.size) - start
 
 
 def polygon_extent(f_rows: np.ndarray, rows: np.ndarray, angles: np.ndarray) -> np.ndarray:

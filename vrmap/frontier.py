@@ -116,9 +116,7 @@ class FrontierPlanner:
         g = self.gmap
         cell = g.cell(c)
         pa, pb = g.position(a), g.position(b)
-        if not cell.contains(np.stack((pa, pb))).all():
-            return None
-        corner = cell.bend(pa, pb, g.params.inset)
+        corner = cell.bend(pa, pb, g.params.inset)  # None unless the cell holds a and b
         if corner is None:
             return None
         via = np.hypot(*(corner - pa)) + np.hypot(*(corner - pb))
@@ -154,7 +152,7 @@ class FrontierPlanner:
                     if measured >= MAX_MEASURED:
                         return self._path(parent, via)
                     measured += 1
-                self._estimate(via)
+                self._estimate(via)  # brought up to date for _lower
                 value = self._lower(via, parent[via])
                 if not math.isfinite(value):  # the walls close the goal off from here
                     continue
@@ -207,9 +205,9 @@ class FrontierPlanner:
 
     def _lower(self, u: int, via: int) -> float:
         """A lower bound of the frontier u's distance to the goal around the walls: its
-        last estimate (or the straight line), and the distance measured from the visited
-        node `via` less the straight way from there (inside via's cell, which no wall
-        crosses)."""
+        last estimate (or the straight line), and the distance measured from the node `via`
+        it was reached from less the straight way between them (which lies in a visited
+        cell, and no wall crosses a cell)."""
         g = self.gmap
         est = self._estimates.get(u)
         lower = est.value if est else float(np.hypot(*(g.xy[u] - g.goal)))

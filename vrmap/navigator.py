@@ -118,8 +118,10 @@ class Navigator:
                     target = tuple(gmap.position(nxt))
                 if self.observer:
                     self.observer(gmap, current)
+                arrived = True
                 for point in [*via, target]:
                     if moves >= run.max_moves:
+                        arrived = False
                         break
                     result = base.move_to(*point)
                     moves += 1
@@ -128,15 +130,15 @@ class Navigator:
                         base.stop()
                         status = "fault"
                         message = result.message or f"move ended: {result.status}"
+                        arrived = False
                         break
                     waypoints.append((float(point[0]), float(point[1])))
-                else:
-                    if nxt == GOAL:
-                        status, message = "reached", "goal reached"
-                        break
-                    current = nxt
-                    continue
-                break
+                if not arrived:
+                    break
+                if nxt == GOAL:
+                    status, message = "reached", "goal reached"
+                    break
+                current = nxt
         finally:
             gmap.clear_goal()
         return RunResult(

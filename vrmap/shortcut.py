@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vrmap.cell import polygon_extent
+from vrmap.cell import polygon_extent, ragged_ranges, swept
 from vrmap.graphmap import GraphMap
 
 _SLACK = 1e-9
@@ -49,18 +49,10 @@ def _chord_crossings(gmap: GraphMap, cells: np.ndarray, a: np.ndarray, ab: np.nd
     m = gmap.params.m
     dtheta = 2 * np.pi / m
     centre = gmap.xy[cells]
-    ta = np.arctan2(*(a - centre).T[::-1])
-    tb = np.arctan2(*(a + ab - centre).T[::-1])
-    sweep = np.mod(tb - ta + np.pi, 2 * np.pi) - np.pi
-    # an end at the centre has no direction: the other end's alone
-    at_a = np.hypot(*(a - centre).T) < 1e-12
-    ta = np.where(at_a, tb, ta)
-    sweep = np.where(at_a | (np.hypot(*(a + ab - centre).T) < 1e-12), 0.0, sweep)
-    lo = np.floor(np.minimum(ta, ta + sweep) / dtheta).astype(np.intp) - 1
-    count = np.floor(np.abs(sweep) / dtheta).astype(np.intp) + 3
-    rows = np.repeat(np.arange(len(cells)), count)
-    k = (np.repeat(lo, count) + np.arange(rows.size) - np.repeat(np.cumsum(count) - count, count)
-         ) % m
+    first, width = swept(centre, a, a + ab)
+    rows, k = ragged_ranges(np.floor(first / dtheta).astype(np.intp) - 1,
+                            np.floor(width / dtheta).astype(np.intp) + 3)
+    k %= m
     flat, base = gmap.f.reshape(-1), cells[rows] * m
     f0, f1 = flat[base + k], flat[base + (k + 1) % m]
     v = centre[rows] + f0[:, None] * np.column_stack((np.cos(k * dtheta), np.sin(k * dtheta)))

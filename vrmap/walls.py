@@ -38,9 +38,9 @@ SHORTEST = 0.15
 """A new piece shorter than this is not stored, m (its neighbours, lengthened for planning,
 cover it)."""
 TOUCH = 0.01
-"""A segment end this close to the inside of another segment is not a free end (at least;
-see `Walls.slit`): no shortest path bends there, and a path bent there could slip between
-two walls that overlap, m."""
+"""A segment end this close to the inside of another segment is not a free end: no shortest
+path bends there, and a path bent there could slip between two walls that overlap, m (a
+free end farther off but within `Walls.slit` is bridged instead)."""
 SAMPLE = 0.1
 """Spacing of the samples tested for duplicates, m."""
 EXTEND_SHARE = 0.9
@@ -69,8 +69,6 @@ class Walls:
         self._bridge = np.full((64, 2, 4), np.nan)
         """Per extended end: the segment from it to the nearest point of a wall within
         `slit` (NaN: none). It blocks the way between them and is no corner to bend at."""
-        self._corner = np.zeros((64, 2, 2))
-        """Per extended end: where a way round it bends (its tip, or just past it)."""
         self._label = np.zeros(64, int)
         """Touching segments share a label (a wall that continues from one to the next)."""
         self._index = GridIndex(_INDEX_CELL)
@@ -87,7 +85,7 @@ class Walls:
 
     def reserved_bytes(self) -> int:
         """Bytes the arrays hold in reserve for segments not yet stored."""
-        rows = (self._seg, self._ext, self._free, self._bridge, self._corner, self._label)
+        rows = (self._seg, self._ext, self._free, self._bridge, self._label)
         return (len(self._seg) - self.count) * sum(a[0].nbytes for a in rows)
 
     # ----- building ---------------------------------------------------------------------
@@ -138,7 +136,6 @@ class Walls:
             self._ext = np.concatenate((self._ext, np.zeros_like(self._ext)))
             self._free = np.concatenate((self._free, np.zeros_like(self._free)))
             self._bridge = np.concatenate((self._bridge, np.full_like(self._bridge, np.nan)))
-            self._corner = np.concatenate((self._corner, np.zeros_like(self._corner)))
             self._label = np.concatenate((self._label, np.zeros_like(self._label)))
         lo = self.count
         self._label[lo:lo + k] = np.arange(lo, lo + k)
@@ -183,12 +180,6 @@ class Walls:
         foot = ext[near, :2] + t[rows, near][:, None] * (ext[near, 2:] - ext[near, :2])
         self._bridge[ids] = np.where(bridged[:, None], np.concatenate((tips, foot), axis=1),
                                      np.nan).reshape(-1, 2, 4)
-        # a bridged end is bent round TOUCH past its tip, outside the bridge: a way from
-        # there into the slit crosses the bridge
-        seg = self._ext[ids]
-        out = np.stack((seg[:, :2] - seg[:, 2:], seg[:, 2:] - seg[:, :2]), axis=1)
-        out /= np.maximum(np.linalg.norm(out, axis=2, keepdims=True), 1e-12)
-        self._corner[ids] = seg.reshape(-1, 2, 2) + TOUCH * bridged.reshape(-1, 2, 1) * out
         a, b = np.nonzero(d <= self.slit)
         label = self._label
         for x, y in zip(own[a].tolist(), others[b].tolist(), strict=True):
@@ -230,6 +221,16 @@ class Walls:
         blocks, _ = self._blocks(np.arange(first, self.count))
         return crossings(np.atleast_2d(a), np.atleast_2d(b), blocks).any(axis=1)
 
+    def _corners(self, ids: np.ndarray) -> np.ndarray:
+        """(len(ids), 2, 2) where a way round each extended end of `ids` bends: its tip, or
+        for a bridged end TOUCH past it, outside the bridge (a way from there into the slit
+        crosses the bridge)."""
+        seg = self._ext[ids]
+        out = np.stack((seg[:, :2] - seg[:, 2:], seg[:, 2:] - seg[:, :2]), axis=1)
+        out /= np.maximum(np.linalg.norm(out, axis=2, keepdims=True), 1e-12)
+        bridged = ~np.isnan(self._bridge[ids, :, :1])
+        return seg.reshape(-1, 2, 2) + TOUCH * bridged * out
+
     def _blocks(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The extended segments `ids` and their bridges, (k, 4), and the id each is of."""
         bridges = self._bridge[ids].reshape(-1, 4)
@@ -264,7 +265,7 @@ class Walls:
             hit |= np.isin(label, label[hit])
             hit[active] = False
             active = np.concatenate((active, np.flatnonzero(hit)))
-            length, path = _shortest_around(p, q, self._corner[active], free[active],
+            length, path = _shortest_around(p, q, self._corners(active), free[active],
                                             self._blocks(active)[0])
 
 
