@@ -74,6 +74,53 @@ def test_a_frontier_behind_the_robot_is_taken_only_when_nothing_else_is_left():
     assert planner.reachable(s) and planner.route == [s, w]
 
 
+def test_a_frontier_whose_way_runs_back_through_the_visited_cells_is_taken_last():
+    # a corridor along the wall x = -0.5: S, A, B visited; U beside S, its way round the
+    # wall's end runs back through A's cell, which the cells reach no dearer than through U;
+    # N at the corridor's head is a way of its own, though dearer than U's
+    gmap = GraphMap(Params(m=64))
+    s, a, b = gmap.add_node(0.0, 0.0), gmap.add_node(0.3, 0.8), gmap.add_node(0.0, 1.6)
+    for n in (s, a, b):
+        round_cell(gmap, n, 0.45)
+    u, n = gmap.add_node(0.4, 0.2), gmap.add_node(0.0, 2.05)
+    for x, y in ((s, a), (a, b), (b, n), (s, u)):
+        gmap.link(x, y)
+    gmap.set_goal((-5.0, 3.0))
+    gmap.walls.restore(np.array([[-0.5, -5.0, -0.5, 1.7]]))
+    h = {x: gmap.walls.distance(gmap.xy[x], gmap.goal)[0] for x in (s, u, n)}
+    f_n = math.dist(gmap.xy[s], gmap.xy[a]) + math.dist(gmap.xy[a], gmap.xy[b]) + 0.45 + h[n]
+    assert math.dist(gmap.xy[s], gmap.xy[u]) + h[u] < f_n - 0.1
+    assert h[u] < h[s]  # not behind S
+    planner = FrontierPlanner(gmap)
+    assert planner.reachable(s) and planner.route == [s, a, b, n]
+    gmap.adj[b].pop(n)  # N out of reach: U it is
+    gmap.adj[n].clear()
+    planner = FrontierPlanner(gmap)
+    assert planner.reachable(s) and planner.route == [s, u]
+
+
+def test_a_route_chosen_on_an_unmeasured_distance_is_driven_one_node_then_searched_again(
+        monkeypatch):
+    gmap = GraphMap(Params(m=64))
+    chain = [gmap.add_node(float(x), 0.0) for x in (0.0, 0.8, 1.6)]
+    for c in chain:
+        round_cell(gmap, c, 1.0)
+    f = gmap.add_node(2.4, 0.0)
+    for x, y in zip(chain, chain[1:] + [f], strict=True):
+        gmap.link(x, y)
+    gmap.set_goal((6.0, 0.0))
+    planner = FrontierPlanner(gmap)
+    assert planner.reachable(chain[0]) and planner.next(chain[0]) == f  # straight through
+    monkeypatch.setattr("vrmap.frontier.MAX_MEASURED", 0)
+    planner = FrontierPlanner(gmap)
+    assert planner.reachable(chain[0]) and len(planner.route) > 2 and planner.route[-1] == f
+    step = planner.route[1]
+    assert planner.next(chain[0]) == step  # not pulled on to f
+    searches = []
+    monkeypatch.setattr(planner, "_search", lambda n: searches.append(n) or [n, f])
+    assert planner.reachable(step) and searches == [step]  # searched again at a visited node
+
+
 def test_between_two_nodes_of_a_cell_it_turns_round_a_notch_not_through_the_centre():
     gmap = GraphMap(Params(m=360))
     th = np.arange(360) * (2 * np.pi / 360)

@@ -27,12 +27,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from vrmap.graphmap import GOAL, GraphMap
-from vrmap.shortcut import pull
+from vrmap.shortcut import in_cells, pull
 
 MAX_MEASURED = 8
 """Wall distances measured afresh per search at most; past that a frontier's lower bound
 (straight line, or a distance measured before new walls came) stands as its estimate, so a
-decision's cost stays bounded on a large map (the search stays optimistic)."""
+decision's cost stays bounded on a large map (the search stays optimistic). A route chosen
+so is driven one node only before the search runs again with the distances measured so far."""
 BEHIND = math.cos(math.pi / 4)
 """A frontier whose distance to the goal exceeds the current node's by this share of the
 straight way between them or more is behind it (`FrontierPlanner._behind`): in the open,
@@ -40,6 +41,9 @@ it lies more than 135 degrees off the way to the goal."""
 BEND_SAVES = 0.2
 """A turn inside a visited cell replaces the way through its centre when it is at least
 this share shorter."""
+DOMINATED_REACH = 2.0
+"""A frontier's way to the goal is followed this far, m, for a visited cell it runs back
+into (`FrontierPlanner._dominated`)."""
 LEAVE_STEP = 0.02
 """Sampling step along the way to the goal when finding where it leaves a cell, m."""
 
@@ -65,6 +69,8 @@ class FrontierPlanner:
         """Nodes still to drive through, the current one first."""
         self._estimates: dict[int, _Estimate] = {}
         self._via: list[tuple[float, float]] = []
+        self._provisional = False
+        """The route ends in a frontier whose distance was not measured afresh."""
 
     def observe(self, current: int, scan) -> None:
         """After `current` was expanded from `scan`: store the walls it saw, add a frontier
@@ -86,7 +92,7 @@ class FrontierPlanner:
 
     def reachable(self, current: int) -> bool:
         """Plan from `current` if no route is held; False if no route can exist."""
-        if not self.route or self.route[0] != current:
+        if not self.route or self.route[0] != current or self._provisional:
             self.route = self._search(current)
         return bool(self.route)
 
@@ -97,7 +103,7 @@ class FrontierPlanner:
             raise RuntimeError("no route: ask reachable() first")
         g = self.gmap
         points = np.array([g.position(n) for n in self.route])
-        j = pull(g, points, farthest=not self.explore)
+        j = 1 if self._provisional else pull(g, points, farthest=not self.explore)
         self._via = []
         if self.explore and j == 1 and len(self.route) > 2 and g.visited[self.route[1]]:
             corner = self._bend(current, self.route[1], self.route[2])
@@ -138,6 +144,7 @@ class FrontierPlanner:
         parent = {start: start}
         closed = set()
         measured = 0
+        self._provisional = False
         behind = None
         """The best frontier whose way to the goal leads back past `start`."""
         heap = [(math.hypot(xy[start, 0] - gx, xy[start, 1] - gy), next(tie), start, 0.0)]
@@ -150,6 +157,7 @@ class FrontierPlanner:
                 old = self._estimates.get(via)
                 if old is None or old.count != g.walls.count:
                     if measured >= MAX_MEASURED:
+                        self._provisional = True
                         return self._path(parent, via)
                     measured += 1
                 self._estimate(via)  # brought up to date for _lower
@@ -158,7 +166,8 @@ class FrontierPlanner:
                     continue
                 if gn + value > _key(heap):
                     heapq.heappush(heap, (gn + value, next(tie), n, gn))
-                elif not self._behind(start, via, value):
+                elif not (self._behind(start, via, value)
+                          or self._dominated(via, gn, cost, closed)):
                     return self._path(parent, via)
                 elif behind is None:
                     behind = self._path(parent, via)
@@ -203,6 +212,31 @@ class FrontierPlanner:
         away = float(np.hypot(*(self.gmap.xy[u] - self.gmap.xy[start])))
         return value >= here.value + BEHIND * away
 
+    def _dominated(self, u: int, gu: float, cost: dict[int, float], closed: set) -> bool:
+        """True if the frontier u, reached at cost gu, is no way to the goal of its own: its
+        way to the goal runs back into a visited cell that does not hold u and whose node
+        the search has reached, and through that node the point where it does is no
+        farther than through u."""
+        g = self.gmap
+        path = self._estimate(u).path
+        if len(path) < 2:
+            return False
+        pts, s = _along(path, LEAVE_STEP, DOMINATED_REACH)
+        if not len(pts):
+            return False
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        near = g.visited_index.within(g.xy, *((lo + hi) / 2).tolist(),
+                                      float(np.hypot(*(hi - lo))) / 2 + g.max_radius)
+        near = np.array([c for c in near.tolist() if c in closed and c != u], np.intp)
+        if not near.size:
+            return False
+        inside = in_cells(g, near, np.vstack((g.xy[u], pts)))
+        rows, ks = np.nonzero(inside[~inside[:, 0], 1:])
+        near = near[~inside[:, 0]]
+        through = (np.array([cost[c] for c in near.tolist()])[rows]
+                   + np.hypot(*(pts[ks] - g.xy[near[rows]]).T))
+        return bool((through <= gu + s[ks]).any())
+
     def _lower(self, u: int, via: int) -> float:
         """A lower bound of the frontier u's distance to the goal around the walls: its
         last estimate (or the straight line), and the distance measured from the node `via`
@@ -241,16 +275,23 @@ class FrontierPlanner:
         return out[::-1]
 
 
+def _along(path: np.ndarray, step: float, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points every `step` m along the polyline `path` up to `reach` m from its start (or
+    its end), and their distances along it, m."""
+    legs = np.diff(path, axis=0)
+    length = np.hypot(*legs.T)
+    total = np.concatenate(([0.0], np.cumsum(length)))
+    s = np.arange(step, min(total[-1], reach), step)
+    leg = np.minimum(np.searchsorted(total, s, side="right") - 1, len(legs) - 1)
+    pts = path[leg] + ((s - total[leg]) / np.maximum(length[leg], 1e-12))[:, None] * legs[leg]
+    return pts, s
+
+
 def _leaving_angle(cell, path: np.ndarray) -> float | None:
     """Direction from the cell's centre (rad) of the first point where the polyline `path`
     (starting at the centre) leaves the cell, sampled every LEAVE_STEP m; None if it
     stays inside."""
-    legs = np.diff(path, axis=0)
-    length = np.hypot(*legs.T)
-    total = np.concatenate(([0.0], np.cumsum(length)))
-    s = np.arange(LEAVE_STEP, min(total[-1], 2 * cell.radius + LEAVE_STEP), LEAVE_STEP)
-    leg = np.minimum(np.searchsorted(total, s, side="right") - 1, len(legs) - 1)
-    pts = path[leg] + ((s - total[leg]) / np.maximum(length[leg], 1e-12))[:, None] * legs[leg]
+    pts, _ = _along(path, LEAVE_STEP, 2 * cell.radius + LEAVE_STEP)
     out = np.flatnonzero(~cell.contains(pts))
     if out.size == 0:
         return None

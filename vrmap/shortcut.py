@@ -69,13 +69,18 @@ def _chord_crossings(gmap: GraphMap, cells: np.ndarray, a: np.ndarray, ab: np.nd
 
 def _in_any(gmap: GraphMap, cells: np.ndarray, pts: np.ndarray) -> np.ndarray:
     """(k,) True where each point lies inside or on one of `cells`."""
+    return in_cells(gmap, cells, pts).any(axis=0)
+
+
+def in_cells(gmap: GraphMap, cells: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """(len(cells), k) True where point k lies inside or on the visited cell cells[i]."""
     rows = np.repeat(cells, len(pts))
     p = np.tile(pts, (len(cells), 1))
     d = p - gmap.xy[rows]
     dist = np.hypot(d[:, 0], d[:, 1])
     ext = polygon_extent(gmap.f, rows, np.arctan2(d[:, 1], d[:, 0]))
     inside = dist <= ext * (1 + _SLACK) + _SLACK
-    return inside.reshape(len(cells), len(pts)).any(axis=0)
+    return inside.reshape(len(cells), len(pts))
 
 
 def pull(gmap: GraphMap, points: np.ndarray, start: int = 0, farthest: bool = False) -> int:
