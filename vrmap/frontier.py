@@ -71,6 +71,7 @@ class FrontierPlanner:
         self._via: list[tuple[float, float]] = []
         self._provisional = False
         """The route ends in a frontier whose distance was not measured afresh."""
+        self._held: dict[tuple[int, int], dict[int, bool]] = {}
 
     def observe(self, current: int, scan) -> None:
         """After `current` was expanded from `scan`: store the walls it saw, add a frontier
@@ -185,7 +186,7 @@ class FrontierPlanner:
             pp = parent[n]
             seen = np.zeros(len(ms) + 1, bool)
             if pp != n and visited[n] and (ms or goal_link is not None):
-                seen = g.cell(n).holds(xy[pp], np.concatenate((xy[ms], goal[None])))
+                seen = self._holds(n, pp, ms, goal_link is not None)
             if goal_link is not None:
                 via_parent = cost[pp] + math.hypot(xy[pp, 0] - gx, xy[pp, 1] - gy)
                 heapq.heappush(heap, (via_parent if seen[-1] else gn + goal_link,
@@ -201,6 +202,22 @@ class FrontierPlanner:
                     heapq.heappush(heap, (gm + math.hypot(xy[m, 0] - gx, xy[m, 1] - gy),
                                           next(tie), m, gm))
         return behind or []
+
+    def _holds(self, n: int, a: int, ms: list[int], goal: bool) -> np.ndarray:
+        """(len(ms) + 1,) whether the visited cell n holds the segment from node a to each
+        node of ms and, last, to the goal if `goal`. Kept for the nodes: a visited cell and
+        the nodes' positions never change."""
+        g = self.gmap
+        known = self._held.setdefault((n, a), {})
+        new = [m for m in ms if m not in known]
+        out = np.zeros(len(ms) + 1, bool)
+        if new or goal:
+            ends = np.concatenate((g.xy[new], g.goal[None])) if goal else g.xy[new]
+            held = g.cell(n).holds(g.xy[a], ends)
+            known.update(zip(new, held.tolist(), strict=False))
+            out[-1] = goal and held[-1]
+        out[:-1] = [known[m] for m in ms]
+        return out
 
     def _behind(self, start: int, u: int, value: float) -> bool:
         """True if the frontier u, `value` from the goal around the walls, lies behind

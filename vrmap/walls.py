@@ -15,7 +15,6 @@ every C-space path, so the shortest path around them is a lower bound of the tru
 
 from __future__ import annotations
 
-import functools
 import heapq
 import math
 
@@ -299,41 +298,33 @@ def _shortest_around(p: np.ndarray, q: np.ndarray, corners: np.ndarray, free: np
     """A* from p to q over the visibility graph of p, q and the free ends of the walls
     (`corners` (w, 2, 2): where a way bends round each end; `free` (w, 2) marks the free
     ends), legs crossing none of `blocks` ((k, 4): the walls and their bridges);
-    Euclidean heuristic."""
+    Euclidean heuristic. The graph is built lazily: a point's legs are tested when it is
+    expanded, and only those to points it would bring nearer."""
     pts = np.concatenate((p[None], q[None], corners.reshape(-1, 2)[free.reshape(-1)]))
-    n = len(pts)
-    i, j = _pairs(n)
-    ok = ~crossings(pts[i], pts[j], blocks).any(axis=1)
-    i, j = i[ok].tolist(), j[ok].tolist()
-    length = np.hypot(*(pts[j] - pts[i]).T).tolist()
-    adj: list[list[tuple[int, float]]] = [[] for _ in range(n)]
-    for a, b, c in zip(i, j, length, strict=True):
-        adj[a].append((b, c))
-        adj[b].append((a, c))
-    h = np.hypot(*(pts - q).T).tolist()
-    dist = [math.inf] * n
+    h = np.hypot(*(pts - q).T)
+    dist = np.full(len(pts), math.inf)
     dist[0] = 0.0
-    parent = [0] * n
-    heap = [(h[0], 0)]
+    parent = np.zeros(len(pts), int)
+    closed = np.zeros(len(pts), bool)
+    heap = [(float(h[0]), 0)]
     while heap:
         _, v = heapq.heappop(heap)
+        if closed[v]:
+            continue
         if v == 1:
             path = [1]
             while path[-1] != 0:
-                path.append(parent[path[-1]])
-            return dist[1], pts[path[::-1]]
-        dv = dist[v]
-        for u, c in adj[v]:
-            if dv + c < dist[u]:
-                dist[u] = dv + c
-                parent[u] = v
-                heapq.heappush(heap, (dv + c + h[u], u))
+                path.append(int(parent[path[-1]]))
+            return float(dist[1]), pts[path[::-1]]
+        closed[v] = True
+        step = np.hypot(*(pts - pts[v]).T)
+        u = np.flatnonzero(~closed & (dist[v] + step < dist))
+        u = u[~crossings(np.broadcast_to(pts[v], (len(u), 2)), pts[u], blocks).any(axis=1)]
+        dist[u] = dist[v] + step[u]
+        parent[u] = v
+        for x in u.tolist():
+            heapq.heappush(heap, (float(dist[x] + h[x]), x))
     return math.inf, np.zeros((0, 2))
-
-
-@functools.cache
-def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
-    return np.triu_indices(n, 1)
 
 
 def _extend(segs: np.ndarray, by: float) -> np.ndarray:
