@@ -9,7 +9,7 @@ import shapely
 from robot.world import load_world
 from tests.test_navigator import enclosed_goal_run
 from vrmap.cell import Cell
-from vrmap.frontier import FrontierPlanner
+from vrmap.frontier import DEFER_SHARE, FrontierPlanner
 from vrmap.graphmap import GOAL, GraphMap
 from vrmap.navigator import Navigator
 from vrmap.params import Params, RunSettings
@@ -74,23 +74,32 @@ def test_a_frontier_behind_the_robot_is_taken_only_when_nothing_else_is_left():
     assert planner.reachable(s) and planner.route == [s, w]
 
 
-def test_a_frontier_whose_way_runs_back_through_the_visited_cells_is_taken_last():
-    # a corridor along the wall x = -0.5: S, A, B visited; U beside S, its way round the
-    # wall's end runs back through A's cell, which the cells reach no dearer than through U;
-    # N at the corridor's head is a way of its own, though dearer than U's
+def corridor(head):
+    """S, A, B visited up a corridor beside the wall x = -0.5 (lengthened end near y = 2);
+    U a frontier beside S whose way round the wall's end runs back through A's cell; N a
+    frontier at `head`, in B's cell. Returns the map, the nodes and f = g + h of U and N."""
     gmap = GraphMap(Params(m=64))
     s, a, b = gmap.add_node(0.0, 0.0), gmap.add_node(0.3, 0.8), gmap.add_node(0.0, 1.6)
-    for n in (s, a, b):
-        round_cell(gmap, n, 0.45)
-    u, n = gmap.add_node(0.4, 0.2), gmap.add_node(0.0, 2.05)
+    for x in (s, a, b):
+        round_cell(gmap, x, 0.45)
+    u, n = gmap.add_node(0.4, 0.2), gmap.add_node(*head)
     for x, y in ((s, a), (a, b), (b, n), (s, u)):
         gmap.link(x, y)
     gmap.set_goal((-5.0, 3.0))
     gmap.walls.restore(np.array([[-0.5, -5.0, -0.5, 1.7]]))
     h = {x: gmap.walls.distance(gmap.xy[x], gmap.goal)[0] for x in (s, u, n)}
-    f_n = math.dist(gmap.xy[s], gmap.xy[a]) + math.dist(gmap.xy[a], gmap.xy[b]) + 0.45 + h[n]
-    assert math.dist(gmap.xy[s], gmap.xy[u]) + h[u] < f_n - 0.1
-    assert h[u] < h[s]  # not behind S
+    assert h[u] < h[s]  # U is not behind S
+    xy = gmap.xy
+    f_u = math.dist(xy[s], xy[u]) + h[u]
+    f_n = math.dist(xy[s], xy[a]) + math.dist(xy[a], xy[b]) + math.dist(xy[b], xy[n]) + h[n]
+    return gmap, (s, a, b, u, n), f_u, f_n
+
+
+def test_a_frontier_whose_way_runs_back_through_the_visited_cells_gives_way_to_a_near_tie():
+    # U's way runs back through A's cell, which the cells reach no dearer than through U:
+    # driving to U first only shows more of a way the corridor's head N leads on
+    gmap, (s, a, b, u, n), f_u, f_n = corridor((-0.1, 2.0))
+    assert f_u < f_n <= (1 + DEFER_SHARE) * f_u
     planner = FrontierPlanner(gmap)
     assert planner.reachable(s) and planner.route == [s, a, b, n]
     gmap.adj[b].pop(n)  # N out of reach: U it is
@@ -99,26 +108,11 @@ def test_a_frontier_whose_way_runs_back_through_the_visited_cells_is_taken_last(
     assert planner.reachable(s) and planner.route == [s, u]
 
 
-def test_a_route_chosen_on_an_unmeasured_distance_is_driven_one_node_then_searched_again(
-        monkeypatch):
-    gmap = GraphMap(Params(m=64))
-    chain = [gmap.add_node(float(x), 0.0) for x in (0.0, 0.8, 1.6)]
-    for c in chain:
-        round_cell(gmap, c, 1.0)
-    f = gmap.add_node(2.4, 0.0)
-    for x, y in zip(chain, chain[1:] + [f], strict=True):
-        gmap.link(x, y)
-    gmap.set_goal((6.0, 0.0))
+def test_a_frontier_whose_way_runs_back_through_the_cells_is_kept_when_the_rest_is_dearer():
+    gmap, (s, *_, u, n), f_u, f_n = corridor((0.0, 2.05))
+    assert f_n > (1 + DEFER_SHARE) * f_u
     planner = FrontierPlanner(gmap)
-    assert planner.reachable(chain[0]) and planner.next(chain[0]) == f  # straight through
-    monkeypatch.setattr("vrmap.frontier.MAX_MEASURED", 0)
-    planner = FrontierPlanner(gmap)
-    assert planner.reachable(chain[0]) and len(planner.route) > 2 and planner.route[-1] == f
-    step = planner.route[1]
-    assert planner.next(chain[0]) == step  # not pulled on to f
-    searches = []
-    monkeypatch.setattr(planner, "_search", lambda n: searches.append(n) or [n, f])
-    assert planner.reachable(step) and searches == [step]  # searched again at a visited node
+    assert planner.reachable(s) and planner.route == [s, u]
 
 
 def test_between_two_nodes_of_a_cell_it_turns_round_a_notch_not_through_the_centre():

@@ -32,8 +32,7 @@ from vrmap.shortcut import in_cells, pull
 MAX_MEASURED = 8
 """Wall distances measured afresh per search at most; past that a frontier's lower bound
 (straight line, or a distance measured before new walls came) stands as its estimate, so a
-decision's cost stays bounded on a large map (the search stays optimistic). A route chosen
-so is driven one node only before the search runs again with the distances measured so far."""
+decision's cost stays bounded on a large map (the search stays optimistic)."""
 BEHIND = math.cos(math.pi / 4)
 """A frontier whose distance to the goal exceeds the current node's by this share of the
 straight way between them or more is behind it (`FrontierPlanner._behind`): in the open,
@@ -41,6 +40,9 @@ it lies more than 135 degrees off the way to the goal."""
 BEND_SAVES = 0.2
 """A turn inside a visited cell replaces the way through its centre when it is at least
 this share shorter."""
+DEFER_SHARE = 0.02
+"""A frontier whose way to the goal runs back through the visited cells
+(`FrontierPlanner._dominated`) gives way to any other sink at most this share dearer."""
 DOMINATED_REACH = 2.0
 """A frontier's way to the goal is followed this far, m, for a visited cell it runs back
 into (`FrontierPlanner._dominated`)."""
@@ -69,8 +71,6 @@ class FrontierPlanner:
         """Nodes still to drive through, the current one first."""
         self._estimates: dict[int, _Estimate] = {}
         self._via: list[tuple[float, float]] = []
-        self._provisional = False
-        """The route ends in a frontier whose distance was not measured afresh."""
         self._held: dict[tuple[int, int], dict[int, bool]] = {}
 
     def observe(self, current: int, scan) -> None:
@@ -93,7 +93,7 @@ class FrontierPlanner:
 
     def reachable(self, current: int) -> bool:
         """Plan from `current` if no route is held; False if no route can exist."""
-        if not self.route or self.route[0] != current or self._provisional:
+        if not self.route or self.route[0] != current:
             self.route = self._search(current)
         return bool(self.route)
 
@@ -104,7 +104,7 @@ class FrontierPlanner:
             raise RuntimeError("no route: ask reachable() first")
         g = self.gmap
         points = np.array([g.position(n) for n in self.route])
-        j = 1 if self._provisional else pull(g, points, farthest=not self.explore)
+        j = pull(g, points, farthest=not self.explore)
         self._via = []
         if self.explore and j == 1 and len(self.route) > 2 and g.visited[self.route[1]]:
             corner = self._bend(current, self.route[1], self.route[2])
@@ -145,11 +145,14 @@ class FrontierPlanner:
         parent = {start: start}
         closed = set()
         measured = 0
-        self._provisional = False
         behind = None
         """The best frontier whose way to the goal leads back past `start`."""
+        deferred = None
+        """(cost to beat, route) of the best frontier whose way runs back through the cells."""
         heap = [(math.hypot(xy[start, 0] - gx, xy[start, 1] - gy), next(tie), start, 0.0)]
         while heap:
+            if deferred is not None and heap[0][0] > deferred[0]:
+                return deferred[1]
             _, _, n, gn = heapq.heappop(heap)
             if n < 0:  # a sink entry: n = -3 - via
                 via = -3 - n
@@ -158,7 +161,6 @@ class FrontierPlanner:
                 old = self._estimates.get(via)
                 if old is None or old.count != g.walls.count:
                     if measured >= MAX_MEASURED:
-                        self._provisional = True
                         return self._path(parent, via)
                     measured += 1
                 self._estimate(via)  # brought up to date for _lower
@@ -167,11 +169,13 @@ class FrontierPlanner:
                     continue
                 if gn + value > _key(heap):
                     heapq.heappush(heap, (gn + value, next(tie), n, gn))
-                elif not (self._behind(start, via, value)
-                          or self._dominated(via, gn, cost, closed)):
+                elif self._behind(start, via, value):
+                    behind = behind or self._path(parent, via)
+                elif self._dominated(via, gn, cost, closed):
+                    if deferred is None:
+                        deferred = ((gn + value) * (1 + DEFER_SHARE), self._path(parent, via))
+                else:
                     return self._path(parent, via)
-                elif behind is None:
-                    behind = self._path(parent, via)
                 continue
             if n in closed:
                 continue
@@ -201,7 +205,7 @@ class FrontierPlanner:
                     parent[m] = pm
                     heapq.heappush(heap, (gm + math.hypot(xy[m, 0] - gx, xy[m, 1] - gy),
                                           next(tie), m, gm))
-        return behind or []
+        return deferred[1] if deferred else behind or []
 
     def _holds(self, n: int, a: int, ms: list[int], goal: bool) -> np.ndarray:
         """(len(ms) + 1,) whether the visited cell n holds the segment from node a to each
