@@ -2,6 +2,7 @@
 
 Run: python -m benchmarks.compare [--quick] [--workers N] [--executor local|dask [--address A]]
                                   [--robot FILE.urdf] [--rho R] [--out DIR]
+                                  [--pairs N] [--worlds W,...] [--contenders C,...]
 
 Every contender drives the same simulated robot (KinematicBase: PyBullet rays, the robot
 placed at each target; `--robot`, default the built-in omni3) in the same worlds, from the
@@ -36,8 +37,8 @@ from vrmap.cli import add_description
 from vrmap.errors import SettingError
 
 HERE = Path(__file__).resolve().parent
-QUICK = {"worlds": tuple(w.key for w in WORLDS), "pairs": 5}
-FULL = {"worlds": tuple(w.key for w in WORLDS), "pairs": 20}
+QUICK_PAIRS, FULL_PAIRS = 5, 20
+"""Pairs per world with --quick and without."""
 
 SPECS = {w.key: w for w in WORLDS}
 
@@ -157,11 +158,19 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.compare", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true",
-                        help=f"{QUICK['pairs']} pairs per world instead of {FULL['pairs']}")
+                        help=f"{QUICK_PAIRS} pairs per world instead of {FULL_PAIRS}")
     parser.add_argument("--workers", type=int, default=None,
                         help="worker processes (default: number of cores)")
     parser.add_argument("--executor", choices=EXECUTORS, default="local")
     parser.add_argument("--address", help="dask: the scheduler to join (tcp://HOST:PORT)")
+    parser.add_argument("--pairs", type=int, default=None,
+                        help=f"pairs per world (default {FULL_PAIRS}, or {QUICK_PAIRS} with "
+                             "--quick)")
+    parser.add_argument("--worlds", default=",".join(SPECS),
+                        help=f"comma-separated worlds (default all: {','.join(SPECS)})")
+    parser.add_argument("--contenders", default=",".join(C.CONTENDERS),
+                        help="comma-separated contenders (default all: "
+                             f"{','.join(C.CONTENDERS)})")
     add_description(parser)
     parser.add_argument("--out", type=Path, default=HERE,
                         help="directory for results.md, results.json and results-runs.csv "
@@ -169,9 +178,16 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     robot, rho = robot_and_rho(parser, args)
     out_dir = args.out
-    setting = QUICK if args.quick else FULL
-    worlds = [w for w in WORLDS if w.key in setting["worlds"]]
-    names = list(C.CONTENDERS)
+    count = args.pairs if args.pairs is not None else QUICK_PAIRS if args.quick else FULL_PAIRS
+    if count < 1:
+        parser.error(f"--pairs {args.pairs}: at least 1")
+    for flag, given, known in (("--worlds", args.worlds, SPECS),
+                               ("--contenders", args.contenders, C.CONTENDERS)):
+        unknown = [k for k in given.split(",") if k not in known]
+        if unknown:
+            parser.error(f"{flag}: unknown {', '.join(unknown)} (known: {', '.join(known)})")
+    worlds = [w for w in WORLDS if w.key in args.worlds.split(",")]
+    names = [n for n in C.CONTENDERS if n in args.contenders.split(",")]
     command = "python -m benchmarks.compare " + " ".join(argv if argv is not None else sys.argv[1:])
     started = datetime.datetime.now(datetime.UTC)
     t0 = time.perf_counter()
@@ -179,7 +195,7 @@ def main(argv: list[str] | None = None) -> None:
         if w.max_path != float("inf"):
             print(f"{w.key}: pairs restricted to an optimum of {w.min_path:g}-{w.max_path:g} m "
                   "so runs finish", flush=True)
-    drawn = _batch(_pairs_task, [Trial(w.key, {"world": w.key, "count": setting["pairs"],
+    drawn = _batch(_pairs_task, [Trial(w.key, {"world": w.key, "count": count,
                                                "rho": rho}) for w in worlds], args, "pairs")
     if len(drawn) != len(worlds):
         sys.exit("python -m benchmarks.compare: drawing pairs failed (above)")
@@ -194,12 +210,12 @@ def main(argv: list[str] | None = None) -> None:
     wall = time.perf_counter() - t0
     keys = [w.key for w in worlds]
     table = summary_table(records, keys, names)
-    paired = paired_table(records, keys)
-    paired_paper = paired_table(records, keys, a="vrmap-rtastar")
+    paired = "\n\n".join(paired_table(records, keys, a=a) for a in ("vrmap", "vrmap-rtastar")
+                         if a in names and "dstar-lite" in names)
     summary = {"robot": {"name": robot.name, "urdf": robot.source, "rho": rho},
                **results_json(records, keys, names)}
     goals = goal_table(summary)
-    print(table, "\n", goals, "\n", paired, "\n", paired_paper, sep="\n")
+    print(table, "\n", goals, "\n", paired, sep="\n")
     text = "\n".join([
         "# vrmap against the baselines",
         "",
@@ -224,9 +240,7 @@ def main(argv: list[str] | None = None) -> None:
         "",
         paired,
         "",
-        paired_paper,
-        "",
-        notes(worlds, setting["pairs"], robot, rho),
+        notes(worlds, count, robot, rho),
     ])
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "results.md").write_text(text)

@@ -1,6 +1,7 @@
 """The comparison's baselines: each reaches the goal in the lab; D* Lite equals grid A*."""
 
 import heapq
+import json
 import math
 import random
 import time
@@ -200,3 +201,28 @@ def test_metered_base_excludes_the_base_and_enforces_the_budget():
     _burn(0.03)
     with pytest.raises(BudgetExceeded):
         base.move_to(0.0, 0.0)
+
+
+def test_compare_runs_only_the_worlds_contenders_and_pairs_asked_for(tmp_path):
+    from benchmarks import compare
+
+    compare.main(["--worlds", "lab", "--pairs", "1", "--contenders", "vrmap,dstar-lite",
+                  "--workers", "1", "--out", str(tmp_path)])
+    summary = json.loads((tmp_path / "results.json").read_text())
+    assert list(summary["worlds"]) == ["lab"]
+    assert sorted(summary["worlds"]["lab"]) == ["dstar-lite", "vrmap"]
+    assert all(row["runs"] == 1 for row in summary["worlds"]["lab"].values())
+    text = (tmp_path / "results.md").read_text()
+    assert "| lab | vrmap |" in text and "| lab | dstar-lite |" in text
+    assert "| lab | vrmap-rtastar |" not in text and "/ vrmap-rtastar planning CPU" not in text
+
+
+@pytest.mark.parametrize("argv", [["--worlds", "moon"], ["--contenders", "astar"],
+                                  ["--pairs", "0"]])
+def test_compare_refuses_an_unknown_world_or_contender_in_one_line(argv, capsys):
+    from benchmarks import compare
+
+    with pytest.raises(SystemExit) as stop:
+        compare.main(argv)
+    assert stop.value.code == 2
+    assert len(capsys.readouterr().err.strip().splitlines()[-1:]) == 1
