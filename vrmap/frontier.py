@@ -7,8 +7,9 @@ links ends in a sink reached from
 - an unvisited node (a frontier: its cell is unknown), at a lower bound of the rest of the
   way that respects every wall seen so far (`Walls.distance`).
 
-Costs are any-angle inside visited cells (Theta*), and a frontier behind the robot (its way
-to the goal runs back past it) is taken only when nothing else is left. The route is that
+Costs are any-angle inside visited cells (Theta*); a frontier behind the robot (its way to
+the goal runs back past it) is taken only when nothing else is left, and one whose way runs
+back through the visited cells gives way to any other sink nearly as cheap. The route is that
 search's cheapest; the robot drives it, shortened through the visited cells (`shortcut`),
 turning round a corner inside a cell rather than through its centre (`via`), and searches
 again once it has visited a new node (docs/method.md, "How it decides"). A wall distance is
