@@ -181,13 +181,13 @@ def main(argv: list[str] | None = None) -> None:
     count = args.pairs if args.pairs is not None else QUICK_PAIRS if args.quick else FULL_PAIRS
     if count < 1:
         parser.error(f"--pairs {args.pairs}: at least 1")
-    for flag, given, known in (("--worlds", args.worlds, SPECS),
-                               ("--contenders", args.contenders, C.CONTENDERS)):
-        unknown = [k for k in given.split(",") if k not in known]
+    asked = {"--worlds": args.worlds.split(","), "--contenders": args.contenders.split(",")}
+    for flag, known in (("--worlds", SPECS), ("--contenders", C.CONTENDERS)):
+        unknown = [k for k in asked[flag] if k not in known]
         if unknown:
             parser.error(f"{flag}: unknown {', '.join(unknown)} (known: {', '.join(known)})")
-    worlds = [w for w in WORLDS if w.key in args.worlds.split(",")]
-    names = [n for n in C.CONTENDERS if n in args.contenders.split(",")]
+    worlds = [w for w in WORLDS if w.key in asked["--worlds"]]
+    names = [n for n in C.CONTENDERS if n in asked["--contenders"]]
     command = "python -m benchmarks.compare " + " ".join(argv if argv is not None else sys.argv[1:])
     started = datetime.datetime.now(datetime.UTC)
     t0 = time.perf_counter()

@@ -249,7 +249,7 @@ class FrontierPlanner:
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         near = g.visited_index.within(g.xy, *((lo + hi) / 2).tolist(),
                                       float(np.hypot(*(hi - lo))) / 2 + g.max_radius)
-        near = np.array([c for c in near.tolist() if c in closed and c != u], np.intp)
+        near = np.array([c for c in near.tolist() if c in closed], np.intp)  # visited only
         if not near.size:
             return False
         inside = in_cells(g, near, np.vstack((g.xy[u], pts)))
