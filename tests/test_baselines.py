@@ -225,4 +225,7 @@ def test_compare_refuses_an_unknown_world_or_contender_in_one_line(argv, capsys)
     with pytest.raises(SystemExit) as stop:
         compare.main(argv)
     assert stop.value.code == 2
-    assert len(capsys.readouterr().err.strip().splitlines()[-1:]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    line = err.strip().splitlines()[-1]
+    assert line.startswith(f"python -m benchmarks.compare: error: {argv[0]}") and argv[1] in line
