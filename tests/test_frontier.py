@@ -9,7 +9,8 @@ import shapely
 from robot.world import load_world
 from tests.test_navigator import enclosed_goal_run
 from vrmap.cell import Cell
-from vrmap.frontier import DEFER_SHARE, FrontierPlanner
+from vrmap import frontier
+from vrmap.frontier import DEFER_SHARE, STALE_REACH, FrontierPlanner
 from vrmap.graphmap import GOAL, GraphMap
 from vrmap.navigator import Navigator
 from vrmap.params import Params, RunSettings
@@ -113,6 +114,30 @@ def test_a_frontier_whose_way_runs_back_through_the_cells_is_kept_when_the_rest_
     assert f_n > (1 + DEFER_SHARE) * f_u
     planner = FrontierPlanner(gmap)
     assert planner.reachable(s) and planner.route == [s, u]
+
+
+@pytest.mark.parametrize("far, expect", [(1, "W"), (0, "E")])
+def test_past_the_measuring_bound_only_a_near_frontier_is_driven_to_on_an_old_estimate(
+        monkeypatch, far, expect):
+    # S, A, B visited eastward; E a frontier 2.8 m down them, W one beside S. A wall across
+    # the east closes E's straight way, but no distance may be measured at all (bound 0):
+    # E, far off, is still measured (if the far bound allows one) and gives way to W, whose
+    # old estimate (the straight line) may decide, as W is near
+    monkeypatch.setattr(frontier, "MAX_MEASURED", 0)
+    monkeypatch.setattr(frontier, "MAX_MEASURED_FAR", far)
+    gmap = GraphMap(Params(m=64))
+    s, a, b = (gmap.add_node(x, 0.0) for x in (0.0, 1.0, 2.0))
+    for x in (s, a, b):
+        round_cell(gmap, x, 0.6)
+    e, w = gmap.add_node(2.8, 0.0), gmap.add_node(-0.8, 0.0)
+    for x, y in ((s, a), (a, b), (b, e), (s, w)):
+        gmap.link(x, y)
+    gmap.set_goal((6.0, 0.0))
+    gmap.walls.restore(np.array([[3.2, -20.0, 3.2, 20.0]]))
+    assert 2.8 > STALE_REACH >= 0.8
+    planner = FrontierPlanner(gmap)
+    assert planner.reachable(s)
+    assert planner.route == {"W": [s, w], "E": [s, a, b, e]}[expect]
 
 
 def test_between_two_nodes_of_a_cell_it_turns_round_a_notch_not_through_the_centre():

@@ -34,6 +34,11 @@ MAX_MEASURED = 8
 """Wall distances measured afresh per search at most; past that a frontier's lower bound
 (straight line, or a distance measured before new walls came) stands as its estimate, so a
 decision's cost stays bounded on a large map (the search stays optimistic)."""
+MAX_MEASURED_FAR = 10
+"""The same bound where the frontier the search would settle on with its old estimate is
+more than STALE_REACH of driving away: a wrong guess there costs the way there and back."""
+STALE_REACH = 1.5
+"""Driving distance to a frontier up to which its old estimate may decide, m."""
 BEHIND = math.cos(math.pi / 4)
 """A frontier whose distance to the goal exceeds the current node's by this share of the
 straight way between them or more is behind it (`FrontierPlanner._behind`): in the open,
@@ -161,7 +166,7 @@ class FrontierPlanner:
                     return self._path(parent, via) + [GOAL]
                 old = self._estimates.get(via)
                 if old is None or old.count != g.walls.count:
-                    if measured >= MAX_MEASURED:
+                    if measured >= (MAX_MEASURED if gn <= STALE_REACH else MAX_MEASURED_FAR):
                         return self._path(parent, via)
                     measured += 1
                 self._estimate(via)  # brought up to date for _lower
