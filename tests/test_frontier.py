@@ -8,8 +8,8 @@ import shapely
 
 from robot.world import load_world
 from tests.test_navigator import enclosed_goal_run
-from vrmap.cell import Cell
 from vrmap import frontier
+from vrmap.cell import Cell
 from vrmap.frontier import DEFER_SHARE, STALE_REACH, FrontierPlanner
 from vrmap.graphmap import GOAL, GraphMap
 from vrmap.navigator import Navigator
