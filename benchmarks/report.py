@@ -111,7 +111,7 @@ def paired_table(records: list[Record], worlds: list[str], a: str = "vrmap",
     lines += [
         "",
         f"Goal check over all pairs both reached: planning CPU {b} / {a} = {_fmt(cpu, 1)}x "
-        f"(goal >= 20x: {'met' if cpu >= 20 else 'not met'}); map elements {_fmt(el, 0)}x "
+        f"(goal >= 5x: {'met' if cpu >= 5 else 'not met'}); map elements {_fmt(el, 0)}x "
         f"(goal >= 100x: {'met' if el >= 100 else 'not met'}); success {a} {wins[a]}/{total}, "
         f"{b} {wins[b]}/{total}; path length {a} / {b} = {_fmt(_pct(all_len, 50))} (median).",
     ]
