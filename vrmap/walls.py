@@ -284,12 +284,15 @@ def crossings(a: np.ndarray, b: np.ndarray, segs: np.ndarray) -> np.ndarray:
 def point_segment_distance(pts: np.ndarray, segs: np.ndarray, with_t: bool = False):
     """(n, k) distance from each of the (n, 2) points to each of the (k, 4) segments, m;
     with_t: also the (n, k) parameter in [0, 1] of the nearest point along the segment."""
-    a, b = segs[None, :, :2], segs[None, :, 2:]
-    ab = b - a
-    ap = pts[:, None, :] - a
-    len2 = np.maximum((ab * ab).sum(axis=2), 1e-18)
-    t = np.clip((ap * ab).sum(axis=2) / len2, 0.0, 1.0)
-    d = np.hypot(*(ap - t[..., None] * ab).transpose(2, 0, 1))
+    ax, ay = segs[:, 0], segs[:, 1]
+    abx, aby = segs[:, 2] - ax, segs[:, 3] - ay
+    len2 = np.maximum(abx * abx + aby * aby, 1e-18)
+    px, py = pts[:, :1] - ax, pts[:, 1:] - ay  # (n, k) from each segment's start
+    t = (px * abx + py * aby) / len2
+    np.clip(t, 0.0, 1.0, out=t)
+    px -= t * abx
+    py -= t * aby
+    d = np.hypot(px, py, out=px)
     return (d, t) if with_t else d
 
 
