@@ -30,6 +30,35 @@ def walls_of(*segs) -> Walls:
     return w
 
 
+def test_point_segment_distance_to_the_inside_beyond_an_end_and_to_a_point():
+    segs = np.array([[0.0, 0.0, 2.0, 0.0], [1.0, 1.0, 1.0, 1.0]])
+    d, t = point_segment_distance(np.array([[1.0, 1.0], [3.0, 0.0], [-1.0, 1.0]]), segs,
+                                  with_t=True)
+    assert d[:, 0] == pytest.approx([1.0, 1.0, math.sqrt(2)])
+    assert t[:, 0] == pytest.approx([0.5, 1.0, 0.0])
+    assert d[:, 1] == pytest.approx([0.0, math.sqrt(5), 2.0])  # a zero-length segment
+
+
+grid = st.integers(0, 6)
+"""Small integer coordinates: collinear, touching and crossing cases abound, and the
+orientation products are exact."""
+leg = st.tuples(grid, grid, grid, grid).filter(lambda s: s[:2] != s[2:])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(leg, min_size=1, max_size=6), st.lists(leg, min_size=1, max_size=6),
+       st.tuples(st.floats(-5, 5), st.floats(-5, 5)))
+def test_crossings_and_distances_agree_with_shapely(legs, segs, point):
+    a, b = np.array(legs, float)[:, :2], np.array(legs, float)[:, 2:]
+    walls = np.array(segs, float)
+    lines = shapely.linestrings(walls.reshape(-1, 2, 2))
+    expect = shapely.crosses(shapely.linestrings(np.stack((a, b), axis=1))[:, None],
+                             lines[None, :])
+    assert (crossings(a, b, walls) == expect).all()
+    d = point_segment_distance(np.array([point]), walls)[0]
+    assert d == pytest.approx(shapely.distance(shapely.Point(point), lines), abs=1e-9)
+
+
 def test_no_wall_gives_the_straight_line():
     length, path = Walls(RHO).distance((0, 0), (3, 4))
     assert length == pytest.approx(5.0)
