@@ -254,12 +254,13 @@ class FrontierPlanner:
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         near = g.visited_index.within(g.xy, *((lo + hi) / 2).tolist(),
                                       float(np.hypot(*(hi - lo))) / 2 + g.max_radius)
-        near = np.array([c for c in near.tolist() if c in closed], np.intp)  # visited only
+        near = np.array([c for c in near.tolist() if c in closed], np.intp)  # reached ones
         if not near.size:
             return False
         inside = in_cells(g, near, np.vstack((g.xy[u], pts)))
-        rows, ks = np.nonzero(inside[~inside[:, 0], 1:])
-        near = near[~inside[:, 0]]
+        other = ~inside[:, 0]  # the cells that do not hold u
+        rows, ks = np.nonzero(inside[other, 1:])
+        near = near[other]
         through = (np.array([cost[c] for c in near.tolist()])[rows]
                    + np.hypot(*(pts[ks] - g.xy[near[rows]]).T))
         return bool((through <= gu + s[ks]).any())
