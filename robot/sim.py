@@ -2,7 +2,8 @@
 
 Frames: `map` is PyBullet's world frame (z up, floor at z = 0). Poses are (x, y, yaw)
 of the URDF's `base_link` frame in map, m and rad. Time is simulated: one `step()` is
-one physics tick of `DT` s; nothing here reads the wall clock.
+one physics tick of `DT` s; the wall clock is only read to measure (`engine_s`, `rays_s`)
+and to pace a run against it (`WallPacer`), never to decide what the simulation does.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import math
 import os
 import sys
 import tempfile
+import time
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
@@ -286,6 +288,10 @@ class Simulator:
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         self.ray_client = p.connect(p.DIRECT)
         self._ticks = 0
+        self.engine_s = 0.0
+        """Wall time spent inside PyBullet's physics step (`step`), s."""
+        self.rays_s = 0.0
+        """Wall time spent casting rays in `ray_client` (robot.sim_lidar), s."""
         self._debug_items: list[int] = []
         cid = self.client
         if gui:
@@ -377,7 +383,9 @@ class Simulator:
 
     def step(self) -> None:
         """Advance the physics by one tick of DT s."""
+        t0 = time.perf_counter()
         p.stepSimulation(physicsClientId=self.client)
+        self.engine_s += time.perf_counter() - t0
         self._ticks += 1
 
     def link_pose(self) -> tuple[tuple[float, ...], tuple[float, ...]]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -116,10 +117,12 @@ class SimLidar:
         ends[:, 1] += self.max_range * np.sin(angles)
         # The ray client holds the static scene only, so no beam can return from the robot.
         results = []
+        t0 = time.perf_counter()
         for lo in range(0, len(angles), MAX_RAYS):
             results += p.rayTestBatch(origins[lo:lo + MAX_RAYS].tolist(),
                                       ends[lo:lo + MAX_RAYS].tolist(),
                                       physicsClientId=self.sim.ray_client)
+        self.sim.rays_s += time.perf_counter() - t0
         hit_body = np.fromiter((r[0] for r in results), dtype=int, count=len(angles))
         fraction = np.fromiter((r[2] for r in results), dtype=float, count=len(angles))
         hits = hit_body >= 0

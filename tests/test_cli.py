@@ -35,6 +35,7 @@ def test_run_kinematic_reaches_the_lab_goal_and_writes_everything(tmp_path):
     result = json.loads((out / "result.json").read_text())
     assert result["status"] == "reached" and result["world"] == "lab"
     assert result["waypoints"][-1] == result["goal"]
+    assert result["timing"]["engine_s"] == 0 and result["timing"]["rays_s"] > 0
     assert set(result["params"]) == {"rmin", "rmax", "rth", "rho", "depth", "max_moves", "m"}
     assert "reached" in proc.stdout and "moves" in proc.stdout
     assert (tmp_path / "saved.json").exists()
@@ -48,6 +49,11 @@ def test_default_run_is_physics_over_virtual_can_with_a_decodable_bus_log(tmp_pa
     assert proc.returncode == 0, proc.stderr
     result = json.loads((tmp_path / "result.json").read_text())
     assert result["status"] == "reached" and result["sim_time_s"] > 10
+    timing = result["timing"]
+    assert timing["wall_s"] == result["wall_time_s"]
+    assert timing["engine_s"] > 0 and timing["rays_s"] > 0 and timing["planning_s"] > 0
+    assert timing["other_s"] == pytest.approx(timing["wall_s"] - timing["engine_s"]
+                                              - timing["rays_s"] - timing["planning_s"])
     db = cantools.database.load_file(ROOT / "firmware_proto" / "odrive_cansimple.dbc")
     states, setpoints = set(), 0
     for line in (tmp_path / "bus.log").read_text().splitlines():
@@ -69,7 +75,7 @@ def test_same_seed_same_result_apart_from_timing(tmp_path):
         assert vrmap("run", "--mode", "kinematic", "--seed", 7, "--out", tmp_path / str(k)
                      ).returncode == 0
         doc = json.loads((tmp_path / str(k) / "result.json").read_text())
-        for timing in ("decision_ms", "wall_time_s"):
+        for timing in ("decision_ms", "wall_time_s", "timing"):
             doc.pop(timing)
         docs.append(doc)
     assert docs[0] == docs[1]

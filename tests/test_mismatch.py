@@ -267,7 +267,7 @@ def test_mismatch_none_gives_the_ideal_twin_byte_for_byte(tmp_path):
                         ("default", [])):
         assert main(["run", "--max-moves", "4", *extra, "--out", str(tmp_path / name)]) in (0, 1)
         doc = json.loads((tmp_path / name / "result.json").read_text())
-        for timing in ("wall_time_s", "decision_ms"):
+        for timing in ("wall_time_s", "decision_ms", "timing"):
             doc.pop(timing)
         docs.append(doc)
     assert json.dumps(docs[0]) == json.dumps(docs[1]) and "mismatch" not in docs[0]

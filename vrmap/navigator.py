@@ -35,6 +35,14 @@ class RunResult:
     decision_s: list[float] = field(repr=False)
     sim_time_s: float
     wall_time_s: float
+    timing: dict[str, float] | None = None
+    """Where the wall time went (`wall_s`, `engine_s`, `rays_s`, `planning_s`, `other_s`),
+    filled in by whoever knows the simulator's share (`vrmap.app.commands.common`)."""
+
+    @property
+    def planning_s(self) -> float:
+        """Wall time of the visits' map building and deciding, s."""
+        return float(sum(self.decision_s))
 
     @property
     def reached(self) -> bool:
@@ -51,6 +59,8 @@ class RunResult:
     def to_dict(self) -> dict:
         d = asdict(self)
         del d["decision_s"]
+        if d["timing"] is None:
+            del d["timing"]
         d["decision_ms"] = self.decision_ms()
         d["start"], d["goal"] = list(self.start), list(self.goal)
         d["waypoints"] = [list(w) for w in self.waypoints]

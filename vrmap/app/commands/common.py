@@ -267,7 +267,15 @@ def _navigate(stack: Stack, world: World, gmap: GraphMap, start, goal, options: 
             stack.sim.draw_graph(g.xy[: g.n], [(a, b) for a in range(g.n)
                                                for b in g.adj[a] if a < b])
 
-    return Navigator(base, gmap, settings, observer=observe).run(goal, explore=explore)
+    sim = stack.sim
+    engine0, rays0 = (sim.engine_s, sim.rays_s) if sim is not None else (0.0, 0.0)
+    result = Navigator(base, gmap, settings, observer=observe).run(goal, explore=explore)
+    engine, rays = ((sim.engine_s - engine0, sim.rays_s - rays0) if sim is not None
+                    else (0.0, 0.0))
+    result.timing = {"wall_s": result.wall_time_s, "engine_s": engine, "rays_s": rays,
+                     "planning_s": result.planning_s,
+                     "other_s": result.wall_time_s - engine - rays - result.planning_s}
+    return result
 
 
 def write_outputs(out: Path, world: World, gmap: GraphMap, result: RunResult,
