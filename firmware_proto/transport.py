@@ -203,9 +203,17 @@ class LocalBus:
     """An in-process CAN bus for one thread: a frame sent on one endpoint is received by
     every other endpoint, in order. python-can's virtual bus does the same across threads,
     but deep-copies each frame for each receiver under a lock, which made up half the
-    CPU of `vrmap serve`'s loop; `Frame`s are immutable, so here they are shared."""
+    CPU of `vrmap serve`'s loop; `Frame`s are immutable, so here they are shared.
 
-    def __init__(self) -> None:
+    With an `uplink` (a transport on another bus: python-can's virtual bus the host is on)
+    the endpoints sit behind it as CAN nodes behind one connection: what an endpoint sends
+    also goes out on the uplink at once, and whatever the uplink receives reaches every
+    endpoint when one of them next receives. Several emulated controllers then cost the
+    virtual bus one copy per frame instead of one per controller. The bus owns its uplink
+    (`close`)."""
+
+    def __init__(self, uplink: Transport | None = None) -> None:
+        self.uplink = uplink
         self._queues: list[deque[Frame]] = []
 
     def endpoint(self) -> LocalEndpoint:
@@ -214,10 +222,20 @@ class LocalBus:
         self._queues.append(queue)
         return LocalEndpoint(self, queue)
 
-    def _deliver(self, frame: Frame, sender: deque[Frame]) -> None:
+    def close(self) -> None:
+        """Close the uplink, if any."""
+        if self.uplink is not None:
+            self.uplink.close()
+
+    def _deliver(self, frame: Frame, sender: deque[Frame] | None) -> None:
         for queue in self._queues:
             if queue is not sender:
                 queue.append(frame)
+
+    def _pull(self) -> None:
+        """Hand every frame waiting on the uplink to every endpoint."""
+        while (frame := self.uplink.recv(0.0)) is not None:
+            self._deliver(frame, None)
 
 
 class LocalEndpoint(Transport):
@@ -231,8 +249,12 @@ class LocalEndpoint(Transport):
 
     def _send(self, arbitration_id: int, data: bytes, rtr: bool, dlc: int) -> None:
         self.bus._deliver(Frame(arbitration_id, data, rtr, time.monotonic()), self._queue)
+        if self.bus.uplink is not None:
+            self.bus.uplink.send(arbitration_id, data, rtr, dlc)
 
     def _recv(self, timeout: float | None) -> Frame | None:
+        if self.bus.uplink is not None:
+            self.bus._pull()
         return self._queue.popleft() if self._queue else None
 
     def _close(self) -> None:

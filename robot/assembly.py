@@ -22,7 +22,9 @@ Every base with wheels runs the one control loop (`robot.control_loop`); the sta
 what it has (`Stack.rig`, `Stack.wheels`, `Stack.sim`), so callers need not switch on
 kinds. Which bus is simulated is the bus registry's word (`firmware_proto.buses`):
 `virtual` (python-can's in-process bus; a channel of its own per stack unless `channel`
-is given, so stacks coexist) and `serial` without a channel (an `InProcessPty` pair: the
+is given, so stacks coexist; the controllers behind one connection to it, a
+`firmware_proto.transport.LocalBus` with that uplink, as CAN nodes that see each other's
+frames) and `serial` without a channel (an `InProcessPty` pair: the
 driver on the slave side through pyserial, the controllers on the master behind a
 `firmware_proto.multidrop.MultidropDemux`, as on a multi-drop line). Any other bus
 (`socketcan`, `serial` with a port, another python-can interface) reaches real
@@ -61,7 +63,7 @@ from firmware_proto.controller import ControllerConfig, WheelController
 from firmware_proto.faults import ControllerFaults, FaultSpec, FaultyTransport, parse_fault_spec
 from firmware_proto.multidrop import MultidropDemux
 from firmware_proto.ptys import InProcessPty
-from firmware_proto.transport import SerialTransport, Transport
+from firmware_proto.transport import LocalBus, SerialTransport, Transport
 from robot.calibration_file import load_calibration
 from robot.control_loop import Rig
 from robot.description import RobotDescription, load_robot
@@ -477,7 +479,9 @@ def _sim_bus(bus: str, channel: str | None, nodes: Sequence[int],
     virtual = bus_kind("virtual")
     name = channel or f"vrmap{next(_VIRTUAL_CHANNELS)}"
     host = resources.enter_context(virtual.open(name))
-    return host, [resources.enter_context(virtual.open(name)) for _ in nodes]
+    controllers = LocalBus(uplink=virtual.open(name))
+    resources.callback(controllers.close)
+    return host, [controllers.endpoint() for _ in nodes]
 
 
 def _driver(transport: Transport, robot: RobotDescription, max_speed: float,
