@@ -369,10 +369,10 @@ def database() -> cantools.database.can.Database:
 
 
 @functools.cache
-def _dbc_message(arbitration_id: int) -> cantools.database.can.Message:
-    """The DBC layout of a frame: node 0's message of its command (every node's is the same;
-    the 64-node file takes a second to load, node 0's alone a few ms)."""
-    return _node0_database().get_message_by_frame_id(split_id(arbitration_id)[1])
+def _dbc_message(cmd_id: int) -> cantools.database.can.Message:
+    """The DBC layout of command `cmd_id`: node 0's message (every node's is the same; the
+    64-node file takes a second to load, node 0's alone a few ms)."""
+    return _node0_database().get_message_by_frame_id(cmd_id)
 
 
 @functools.cache
@@ -380,23 +380,30 @@ def _node0_database() -> cantools.database.can.Database:
     return cantools.database.load_string(dbc_text(1), strict=True)
 
 
+@functools.cache
+def _encoder(name: str) -> tuple[int, cantools.database.can.Message | None, dict[str, float]]:
+    """(cmd_id, DBC layout or None for an empty message, every field at 0) of `name`."""
+    msg = MESSAGES[name]
+    layout = _dbc_message(msg.cmd_id) if msg.fields else None
+    return msg.cmd_id, layout, {f.name: 0 for f in msg.fields}
+
+
 def encode(name: str, node_id: int, /, **values: float) -> tuple[int, bytes]:
     """(arbitration id, payload) of message `name` for `node_id` with the given field values.
 
     Missing fields default to 0. Values are physical (Set_Input_Pos's vel_ff 1.5 is sent
     as 1500). The payload is `dlc` bytes long. Raises KeyError/ValueError on
-    an unknown message, node or field, or a value out of range.
+    an unknown message, node or field, or a value out of range (OverflowError).
     """
-    msg = MESSAGES[name]
-    fid = can_id(node_id, msg.cmd_id)
-    unknown = set(values) - {f.name for f in msg.fields}
-    if unknown:
-        raise ValueError(f"{name}: unknown field(s) {sorted(unknown)}")
-    if not msg.fields:
+    cmd_id, layout, zeros = _encoder(name)
+    fid = can_id(node_id, cmd_id)
+    if not values.keys() <= zeros.keys():
+        raise ValueError(f"{name}: unknown field(s) {sorted(values.keys() - zeros.keys())}")
+    if layout is None:
         return fid, b""
-    full = {f.name: values.get(f.name, 0) for f in msg.fields}
-    data = bytes(_dbc_message(fid).encode(full, scaling=True, strict=True))
-    return fid, data
+    # every signal is given and the DBC sets no ranges, so cantools' strict checks add
+    # nothing but time (half of an encode); a value that does not fit still raises
+    return fid, bytes(layout.encode(zeros | values, scaling=True, strict=False))
 
 
 def decode(arbitration_id: int, data: bytes) -> tuple[int, MessageDef, dict[str, float]]:
@@ -416,8 +423,8 @@ def decode(arbitration_id: int, data: bytes) -> tuple[int, MessageDef, dict[str,
         raise ValueError(f"{msg.name}: {len(data)} bytes, expected {expected}")
     if not msg.fields:
         return node_id, msg, {}
-    padded = bytes(data) + bytes(msg.dlc - len(data))
-    values = _dbc_message(arbitration_id).decode(padded, decode_choices=False, scaling=True)
+    padded = bytes(data) + bytes(msg.dlc - len(data)) if len(data) < msg.dlc else bytes(data)
+    values = _dbc_message(cmd_id).decode(padded, decode_choices=False, scaling=True)
     return node_id, msg, values
 
 
