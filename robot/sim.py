@@ -288,6 +288,7 @@ class Simulator:
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         self.ray_client = p.connect(p.DIRECT)
         self._ticks = 0
+        self._wheel_states: dict[int, tuple[float, float]] | None = None
         self.engine_s = 0.0
         """Wall time spent inside PyBullet's physics step (`step`), s."""
         self.rays_s = 0.0
@@ -387,6 +388,16 @@ class Simulator:
         p.stepSimulation(physicsClientId=self.client)
         self.engine_s += time.perf_counter() - t0
         self._ticks += 1
+        self._wheel_states = None
+
+    def wheel_state(self, joint: int) -> tuple[float, float]:
+        """(angle rad, unwrapped; angular velocity rad/s) of wheel joint `joint` as the last
+        tick left it: all wheels read in one call per tick, however often they are asked."""
+        if self._wheel_states is None:
+            states = p.getJointStates(self.robot, self.wheel_joints, physicsClientId=self.client)
+            self._wheel_states = {j: (s[0], s[1]) for j, s in zip(self.wheel_joints, states,
+                                                                  strict=True)}
+        return self._wheel_states[joint]
 
     def link_pose(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """base_link's position (m) and orientation (quaternion) in map."""
@@ -419,6 +430,7 @@ class Simulator:
         for joint in self.wheel_joints:
             angle = p.getJointState(self.robot, joint, physicsClientId=cid)[0]
             p.resetJointState(self.robot, joint, angle, 0.0, physicsClientId=cid)
+        self._wheel_states = None
 
     def draw_graph(
         self,

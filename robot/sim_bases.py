@@ -57,11 +57,11 @@ class JointMotor:
 
     def position(self) -> float:
         """Joint angle, rad; PyBullet accumulates continuous joints, so it is already unwrapped."""
-        return p.getJointState(self.sim.robot, self.joint, physicsClientId=self.sim.client)[0]
+        return self.sim.wheel_state(self.joint)[0]
 
     def velocity(self) -> float:
         """Joint angular velocity, rad/s."""
-        return p.getJointState(self.sim.robot, self.joint, physicsClientId=self.sim.client)[1]
+        return self.sim.wheel_state(self.joint)[1]
 
 
 class DirectWheels:

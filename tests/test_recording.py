@@ -23,8 +23,10 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from firmware_proto.buses import open_transport
-from firmware_proto.messages import encode
+from firmware_proto.messages import BY_CMD, can_id, decode, encode
 from robot.world_files import load_world
+from vrmap.app.can_protobuf import encode_frame
+from vrmap.app.can_protobuf import schema as can_schema
 from vrmap.app.recording import Recorder
 from vrmap.scan import Scan
 
@@ -56,7 +58,9 @@ def read_mcap(source) -> dict[str, list]:
         for schema, channel, message, decoded in reader.iter_decoded_messages(
                 log_time_order=True):
             if channel.message_encoding != "json":
-                assert schema.encoding == "protobuf" and schema.name.startswith("foxglove.")
+                assert schema.encoding == "protobuf"
+                assert schema.name.startswith("vrmap.can." if channel.topic.startswith("/can/")
+                                              else "foxglove.")
             topics[channel.topic].append((message.log_time / 1e9, schema.name, decoded))
         return topics
 
@@ -138,12 +142,58 @@ def test_bus_frames_go_to_a_channel_per_node_and_message():
     recorder.close()
     buf.seek(0)
     topics = read_mcap(buf)
-    [(t, _, vel)] = topics["/can/node1/Set_Input_Vel"]
-    assert t == 0.25 and vel["direction"] == "tx" and vel["signals"]["vel"] == 2.0
+    [(t, name, vel)] = topics["/can/node1/Set_Input_Vel"]
+    assert t == 0.25 and name == "vrmap.can.Set_Input_Vel" and vel.direction == "tx"
+    assert vel.signals.vel == 2.0 and vel.id == 0x2D and vel.data == "0000004000000000"
     [(_, _, rtr)] = topics["/can/node2/Get_Encoder_Estimates"]
-    assert rtr["rtr"] and rtr["dlc"] == 8 and rtr["signals"] == {}
+    assert rtr.rtr and rtr.dlc == 8 and not rtr.HasField("signals") and rtr.data == ""
     [(t, _, beat)] = topics["/can/node2/Heartbeat"]
-    assert t == 0.75 and beat["direction"] == "rx" and beat["signals"]["axis_state"] == 8
+    assert t == 0.75 and beat.direction == "rx" and beat.signals.axis_state == 8
+
+
+def _decoded(topic_name: str, data: bytes):
+    """A frame encoded by can_protobuf, decoded by mcap_protobuf from the schema alone."""
+    from mcap.records import Schema
+
+    name = topic_name.rpartition(".")[2]
+    decoder = DecoderFactory().decoder_for("protobuf", Schema(
+        id=1, name=topic_name, encoding="protobuf", data=can_schema(name)))
+    return decoder(data)
+
+
+@given(cmd=st.sampled_from(sorted(BY_CMD)), node=st.integers(0, 0x3F), rx=st.booleans(),
+       payload=st.binary(min_size=0, max_size=8))
+def test_can_frames_decode_from_their_schema_to_what_the_message_table_decodes(
+        cmd, node, rx, payload):
+    msg = BY_CMD[cmd]
+    arbitration_id = can_id(node, cmd)
+    topic, name, data = encode_frame(arbitration_id, payload, False, len(payload), rx)
+    frame = _decoded(name, data)
+    assert topic == f"/can/node{node}/{msg.name}" and name == f"vrmap.can.{msg.name}"
+    assert (frame.id, frame.node, frame.message, frame.direction, frame.rtr, frame.dlc,
+            frame.data) == (arbitration_id, node, msg.name, "rx" if rx else "tx", False,
+                            len(payload), payload.hex())
+    if not msg.fields:  # Estop, Enter_DFU_Mode
+        assert "signals" not in frame.DESCRIPTOR.fields_by_name
+        return
+    try:
+        want = decode(arbitration_id, payload)[2]
+    except ValueError:  # a damaged frame: no signals
+        assert not frame.HasField("signals")
+        return
+    got = {f.name: getattr(frame.signals, f.name) for f in msg.fields}
+    assert got.keys() == want.keys()
+    for key, value in want.items():
+        assert got[key] == value or (math.isnan(got[key]) and math.isnan(value)), key
+
+
+def test_an_rtr_frame_and_an_unknown_command_have_no_signals():
+    topic, name, data = encode_frame(can_id(3, 0x09), b"", True, 8, False)
+    frame = _decoded(name, data)
+    assert frame.rtr and frame.dlc == 8 and not frame.HasField("signals")
+    topic, name, data = encode_frame(can_id(3, 0x08), b"\x01\x02", False, 2, True)
+    assert (topic, name) == ("/can/node3/cmd08", "vrmap.can.Frame")
+    assert _decoded(name, data).data == "0102"
 
 
 @pytest.fixture(scope="module")
@@ -221,7 +271,7 @@ def test_physics_run_records_a_pose_for_every_move_and_the_wheels(physics_lab):
 
 def test_physics_run_records_every_can_frame_as_the_bus_log(physics_lab):
     out, _, topics = physics_lab
-    recorded = Counter((round(t, 6), frame["id"], frame["data"], frame["rtr"])
+    recorded = Counter((round(t, 6), frame.id, frame.data, frame.rtr)
                        for topic, rows in topics.items() if topic.startswith("/can/")
                        for t, _, frame in rows)
     logged = Counter((round(m.timestamp, 6), m.arbitration_id, bytes(m.data).hex(),

@@ -16,7 +16,7 @@ in simulation); one frame per laser link (`laser_front`, `laser_back`).
 | `/map` | foxglove.SceneUpdate | cells, nodes (visited, unvisited), links, path, start, goal |
 | `/world` | foxglove.SceneUpdate | walls, obstacles; the robot's footprint on base_link |
 | `/wheels` | JSON | commanded and measured wheel speeds, rad/s, in wheel order |
-| `/can/node<N>/<message>` | JSON | every CAN frame of that node and message, decoded |
+| `/can/node<N>/<message>` | vrmap.can.<message> | every CAN frame, decoded (`can_protobuf`) |
 
 LaserScan ranges follow REP 117: +inf for "no return", NaN for an invalid beam.
 """
@@ -58,7 +58,8 @@ from foxglove.messages import (
     Vector3,
 )
 
-from firmware_proto.messages import BY_CMD, decode, split_id
+from vrmap.app.can_protobuf import encode_frame
+from vrmap.app.can_protobuf import schema as can_schema
 from vrmap.graphmap import GraphMap
 from vrmap.scan import Scan
 
@@ -82,17 +83,6 @@ WHEELS_SCHEMA = {
     "title": "vrmap.Wheels", "type": "object",
     "description": "Wheel speeds, rad/s, in the URDF's wheel order",
     "properties": {"commanded": _NUMBERS, "measured": _NUMBERS},
-}
-CAN_SCHEMA = {
-    "title": "vrmap.CanFrame", "type": "object",
-    "description": "One CAN Simple frame as the host's adapter saw it",
-    "properties": {
-        "id": {"type": "integer"}, "node": {"type": "integer"},
-        "message": {"type": "string"}, "direction": {"enum": ["tx", "rx"]},
-        "rtr": {"type": "boolean"}, "dlc": {"type": "integer"},
-        "data": {"type": "string", "description": "payload, hex"},
-        "signals": {"type": "object", "description": "decoded fields (DBC units)"},
-    },
 }
 
 
@@ -230,26 +220,20 @@ class Recorder:
                           "measured": [float(v) for v in measured]}, log_time=_ns(t))
 
     def can_frame(self, msg: can.Message) -> None:
-        """One bus frame (a transport tap), on the channel of its node and message; its
-        timestamp is the run's clock."""
-        node, cmd = split_id(msg.arbitration_id)
-        data = bytes(msg.data)
-        name = BY_CMD[cmd].name if cmd in BY_CMD else f"cmd{cmd:02d}"
-        try:
-            signals = {} if msg.is_remote_frame else decode(msg.arbitration_id, data)[2]
-        except (KeyError, ValueError):  # a damaged frame: recorded raw
-            signals = {}
-        topic = f"/can/node{node}/{name}"
-        with self._lock:
-            channel = self._can.get(topic)
-            if channel is None:
-                channel = self._can[topic] = foxglove.Channel(topic, schema=CAN_SCHEMA,
-                                                              context=self.context)
-        channel.log({"id": msg.arbitration_id, "node": node, "message": name,
-                     "direction": "rx" if msg.is_rx else "tx", "rtr": msg.is_remote_frame,
-                     "dlc": msg.dlc, "data": data.hex(),
-                     "signals": {k: float(v) for k, v in signals.items()}},
-                    log_time=_ns(msg.timestamp))
+        """One bus frame (a transport tap), on the channel of its node and message, in
+        protobuf (`vrmap.app.can_protobuf`); its timestamp is the run's clock."""
+        topic, name, data = encode_frame(msg.arbitration_id, bytes(msg.data),
+                                         msg.is_remote_frame, msg.dlc, msg.is_rx)
+        channel = self._can.get(topic)
+        if channel is None:
+            with self._lock:
+                channel = self._can.get(topic)
+                if channel is None:
+                    channel = self._can[topic] = foxglove.Channel(
+                        topic, message_encoding="protobuf", context=self.context,
+                        schema=foxglove.Schema(name=name, encoding="protobuf",
+                                               data=can_schema(name.rpartition(".")[2])))
+        channel.log(data, log_time=_ns(msg.timestamp))
 
     # ----- the map and the world ---------------------------------------------------------
 
