@@ -95,10 +95,17 @@ class Transport(ABC):
 
     def _record(self, arbitration_id: int, data: bytes, rtr: bool, dlc: int,
                 is_rx: bool) -> None:
+        """Hand the frame to every tap: one Message per clock, shared by the taps on it
+        (they only read it)."""
+        stamped: dict[Callable[[], float], can.Message] = {}
         for listener, clock in self._taps:
-            listener(can.Message(arbitration_id=arbitration_id, data=data,
-                                 is_remote_frame=rtr, dlc=dlc, is_extended_id=False,
-                                 timestamp=clock(), channel=self.channel_name, is_rx=is_rx))
+            msg = stamped.get(clock)
+            if msg is None:
+                msg = stamped[clock] = can.Message(
+                    arbitration_id=arbitration_id, data=data, is_remote_frame=rtr, dlc=dlc,
+                    is_extended_id=False, timestamp=clock(), channel=self.channel_name,
+                    is_rx=is_rx)
+            listener(msg)
 
     def __enter__(self) -> Transport:
         return self
