@@ -1,8 +1,15 @@
-"""Simulator figures: twist tracking, a 2 m move, physics real-time factor, scan time.
+"""Simulator figures: twist tracking, a 2 m move, physics real-time factor, scan time, and
+what the loop around the engine costs.
 
-Run: python -m benchmarks.sim [--robot FILE.urdf]   (prints; not a test)
+Run: python -m benchmarks.sim [--robot FILE.urdf] [--runs N] [--loop-only]
+(prints; not a test)
 
-The robot is the built-in omni3 unless `--robot` names another (docs/your-robot.md).
+The robot is the built-in omni3 unless `--robot` names another (docs/your-robot.md). The
+loop cost drives `vrmap run` itself (its defaults: physics on virtual CAN, the `typical`
+twin, localised on scans) on the lab and `large`, with omni3 and quad4, with bus.log and
+run.mcap written and without: per case the medians over `--runs` runs (alternated) of
+result.json's `timing`, the ratio (wall - engine - rays - planning) / engine that issue 27
+sets at most 1, and the real-time factor.
 """
 
 from __future__ import annotations
@@ -11,18 +18,22 @@ import argparse
 import math
 import statistics
 import time
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 
 from benchmarks.robotargs import robot_and_rho
+from firmware_proto.transport import CanTransport
 from robot.description import RobotDescription
 from robot.kinematics import OmniKinematics, world_to_body
 from robot.sim import DT, Simulator
 from robot.sim_bases import DirectWheels, PhysicsBase
 from robot.sim_lidar import SimLidar
 from robot.world_files import load_world
-from vrmap.app.cli import add_description
+from vrmap.app.cli import add_description, build_parser
+from vrmap.app.commands.common import drive_trial
+from vrmap.app.commands.run import trial_from
 
 SCAN_WORLDS = [
     ("lab", {}),
@@ -147,11 +158,80 @@ def scan_times(robot: RobotDescription, rho: float, scans: int = 200, poses: int
         )
 
 
+LOOP_CASES = [(world, robot) for world in ("lab", "large") for robot in ("omni3", "quad4")]
+
+
+def loop_run(world: str, robot: str, record: bool, out) -> dict:
+    """result.json's `timing` and sim_time_s of `vrmap run --world WORLD --robot ROBOT`,
+    recorded or not."""
+    trial = trial_from(build_parser().parse_args(["run", "--world", world, "--robot", robot]))
+    result = drive_trial(trial.world, trial.gmap, trial.start, trial.goal, trial.options,
+                         trial.settings, out, record=record)
+    if not result.reached:
+        raise SystemExit(f"{world}/{robot}: {result.status}: {result.message}")
+    return {**result.timing, "sim_s": result.sim_time_s}
+
+
+def loop_cost(runs: int) -> None:
+    """The loop's share of the wall time per case, recorded and not (medians of `runs`)."""
+    import tempfile
+
+    print(f"  {'case':<22} {'wall s':>7} {'engine':>7} {'rays':>6} {'plan':>6} {'other':>7}"
+          f" {'ratio':>6} {'RTF':>6}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for world, robot in LOOP_CASES:
+            rows: dict[bool, list[dict]] = {True: [], False: []}
+            for _ in range(runs):
+                for record in (True, False):
+                    rows[record].append(loop_run(world, robot, record, Path(tmp)))
+            for record in (True, False):
+                got = rows[record]
+
+                def med(key, got=got):
+                    return statistics.median(r[key] for r in got)
+
+                ratio = statistics.median(r["other_s"] / r["engine_s"] for r in got)
+                rtf = statistics.median(r["sim_s"] / r["wall_s"] for r in got)
+                case = f"{world}/{robot}" + (" recorded" if record else "")
+                print(f"  {case:<22} {med('wall_s'):7.2f} {med('engine_s'):7.3f}"
+                      f" {med('rays_s'):6.3f} {med('planning_s'):6.3f} {med('other_s'):7.2f}"
+                      f" {ratio:6.1f} {rtf:6.1f}")
+
+
+def bus_floor(frames: int = 20000) -> None:
+    """What one frame costs on python-can's virtual bus alone (a send and its receipt, one
+    receiver), the least every frame of a run pays."""
+    import can
+
+    channel = f"floor{time.monotonic_ns()}"
+    a = CanTransport(can.Bus(interface="virtual", channel=channel))
+    b = CanTransport(can.Bus(interface="virtual", channel=channel))
+    try:
+        data = bytes(8)
+        t0 = time.perf_counter()
+        for _ in range(frames):
+            a.send(0x2D, data)
+            b.recv(0.0)
+        per_frame = (time.perf_counter() - t0) / frames
+    finally:
+        a.close()
+        b.close()
+    print(f"  python-can virtual bus: {1e6 * per_frame:.1f} us a frame (send and receipt)")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.sim",
                                      description=__doc__.splitlines()[0])
     add_description(parser, rho=False)
-    robot, rho = robot_and_rho(parser, parser.parse_args(argv))
+    parser.add_argument("--runs", type=int, default=3, help="runs per loop-cost case")
+    parser.add_argument("--loop-only", action="store_true", help="only the loop cost")
+    args = parser.parse_args(argv)
+    print("loop cost (vrmap run; ratio = (wall - engine - rays - planning) / engine):")
+    loop_cost(args.runs)
+    bus_floor()
+    if args.loop_only:
+        return
+    robot, rho = robot_and_rho(parser, args)
     print(robot.summary())
     print("twist tracking (physics, open floor):")
     tracking(robot)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -103,6 +104,8 @@ class PoseEstimator:
         """Wheel angles, rad, turned since the last match."""
         self._scale_information = np.eye(len(angles)) * SCALE_PRIOR
         self._lock = threading.Lock()
+        self.matching_s = 0.0
+        """Wall time spent in `correct` (matching scans, learning the wheels), s."""
 
     def follow(self, angles: np.ndarray, velocities: np.ndarray) -> None:
         """The wheels turned to `angles` (rad, wheel order) and turn at `velocities`
@@ -142,6 +145,13 @@ class PoseEstimator:
         new (KEYFRAME) join the reference."""
         if self.reference is None:
             return scan
+        t0 = time.perf_counter()
+        try:
+            return self._correct(scan, at, at_rest)
+        finally:
+            self.matching_s += time.perf_counter() - t0
+
+    def _correct(self, scan: Scan, at: Sequence[float], at_rest: bool) -> Scan:
         returns = scan.returns()
         with self._lock:
             prior = np.linalg.inv(self._grown())

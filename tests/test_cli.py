@@ -54,6 +54,7 @@ def test_default_run_is_physics_over_virtual_can_with_a_decodable_bus_log(tmp_pa
     assert timing["engine_s"] > 0 and timing["rays_s"] > 0 and timing["planning_s"] > 0
     assert timing["other_s"] == pytest.approx(timing["wall_s"] - timing["engine_s"]
                                               - timing["rays_s"] - timing["planning_s"])
+    assert 0 < timing["matching_s"] < timing["other_s"]  # localised on scans: `typical`
     db = cantools.database.load_file(ROOT / "firmware_proto" / "odrive_cansimple.dbc")
     states, setpoints = set(), 0
     for line in (tmp_path / "bus.log").read_text().splitlines():

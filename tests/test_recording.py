@@ -315,3 +315,24 @@ def test_a_run_that_fails_to_start_leaves_no_recording(tmp_path):
     proc = vrmap("run", "--mode", "kinematic", "--fault", "loss=0.1", "--out", tmp_path)
     assert proc.returncode == 2 and "--fault" in proc.stderr
     assert not list(tmp_path.glob("*.mcap")) and not list(tmp_path.glob(".*"))
+
+
+def test_recording_changes_nothing_but_the_time(tmp_path):
+    """The loop without bus.log and run.mcap (benchmarks.sim's unrecorded case) drives the
+    same run, and writes neither."""
+    from vrmap.app.cli import build_parser
+    from vrmap.app.commands.common import drive_trial
+    from vrmap.app.commands.run import trial_from
+
+    results = []
+    for record in (True, False):
+        trial = trial_from(build_parser().parse_args(["run", "--max-moves", "3"]))
+        out = tmp_path / str(record)
+        result = drive_trial(trial.world, trial.gmap, trial.start, trial.goal, trial.options,
+                             trial.settings, out, record=record)
+        assert (out / "run.mcap").exists() == (out / "bus.log").exists() == record
+        results.append(result.to_dict())
+    for r in results:
+        for timing in ("wall_time_s", "decision_ms", "timing"):
+            r.pop(timing)
+    assert results[0] == results[1] and results[0]["moves"] == 3

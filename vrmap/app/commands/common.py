@@ -9,8 +9,11 @@ from __future__ import annotations
 import signal
 import sys
 import tempfile
+from contextlib import ExitStack
 from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 from robot.assembly import BaseOptions, Stack, open_base
 from robot.description import RobotDescription
@@ -219,19 +222,21 @@ def robot_recorder(path: Path | None, robot: RobotDescription) -> Recorder:
 def drive_trial(world: World, gmap: GraphMap, start, goal, options: BaseOptions,
                 settings: RunSettings, out: Path, explore: bool = True,
                 animation: Animation | None = None, progress: Progress | None = None,
-                track: Track | None = None) -> RunResult:
+                track: Track | None = None, record: bool = True) -> RunResult:
     """Open the base at `start`, run one trial to `goal`; record the bus to out/bus.log and
-    the run to out/run.mcap (vrmap.app.recording), frames into `animation`, the true and
-    believed poses into `track`. Live detail goes to `progress` if given, else to a status
-    line."""
+    the run to out/run.mcap (vrmap.app.recording) unless not `record`, frames into
+    `animation`, the true and believed poses into `track`. Live detail goes to `progress`
+    if given, else to a status line."""
     out.mkdir(parents=True, exist_ok=True)
     live = status_line(progress)
-    with atomic_path(out / "bus.log") as log, atomic_path(out / "run.mcap") as mcap:
-        recorder = robot_recorder(mcap, options.description)
+    with ExitStack() as files:
+        log = files.enter_context(atomic_path(out / "bus.log")) if record else None
+        mcap = files.enter_context(atomic_path(out / "run.mcap")) if record else None
+        recorder = robot_recorder(mcap, options.description) if record else None
         try:
             try:
                 stack = open_base(world, start, options, bus_log=log,
-                                  bus_tap=recorder.can_frame)
+                                  bus_tap=recorder.can_frame if recorder else None)
             except DriveError as e:
                 raise DriveError(f"the wheels did not come up: {e.why}", setting="bus",
                                  source=e.source) from None
@@ -239,24 +244,26 @@ def drive_trial(world: World, gmap: GraphMap, start, goal, options: BaseOptions,
                 result = _navigate(stack, world, gmap, start, goal, options, settings,
                                    explore, recorder, animation, live, track)
         finally:
-            recorder.close()
+            if recorder is not None:
+                recorder.close()
         if live and progress is None:
             print(file=sys.stderr)
-        if not log.exists():
+        if log is not None and not log.exists():
             log.write_text("")  # no bus: an empty log
     return result
 
 
 def _navigate(stack: Stack, world: World, gmap: GraphMap, start, goal, options: BaseOptions,
-              settings: RunSettings, explore: bool, recorder: Recorder,
+              settings: RunSettings, explore: bool, recorder: Recorder | None,
               animation: Animation | None, live, track: Track | None) -> RunResult:
-    """One trial on an open base, each scan, move and visit shown to the recorder and the
-    animation, each visit to the status line and (gui) the PyBullet window."""
-    recorder.world(stack.clock(), world.bounds, world.obstacles)
+    """One trial on an open base, each scan, move and visit shown to the recorder (if any)
+    and the animation, each visit to the status line and (gui) the PyBullet window."""
+    if recorder is not None:
+        recorder.world(stack.clock(), world.bounds, world.obstacles)
     wheeled = stack.rig is not None  # a base with wheels: simulated, real, or in the loop
     base = ObservedBase(stack.base, gmap, stack.clock, recorder, animation, start, goal,
                         track=None if wheeled else track)
-    if wheeled:
+    if wheeled and (recorder is not None or track is not None):
         stack.base.on_control = control_tap(recorder, stack.base, stack.clock, track)
 
     def observe(g, current):
@@ -267,15 +274,22 @@ def _navigate(stack: Stack, world: World, gmap: GraphMap, start, goal, options: 
             stack.sim.draw_graph(g.xy[: g.n], [(a, b) for a in range(g.n)
                                                for b in g.adj[a] if a < b])
 
-    sim = stack.sim
-    engine0, rays0 = (sim.engine_s, sim.rays_s) if sim is not None else (0.0, 0.0)
+    before = _meters(stack)
     result = Navigator(base, gmap, settings, observer=observe).run(goal, explore=explore)
-    engine, rays = ((sim.engine_s - engine0, sim.rays_s - rays0) if sim is not None
-                    else (0.0, 0.0))
+    engine, rays, matching = np.subtract(_meters(stack), before).tolist()
     result.timing = {"wall_s": result.wall_time_s, "engine_s": engine, "rays_s": rays,
                      "planning_s": result.planning_s,
-                     "other_s": result.wall_time_s - engine - rays - result.planning_s}
+                     "other_s": result.wall_time_s - engine - rays - result.planning_s,
+                     "matching_s": matching}
     return result
+
+
+def _meters(stack: Stack) -> tuple[float, float, float]:
+    """Wall time so far inside the physics step, casting rays and matching scans, s."""
+    sim = stack.sim
+    estimator = stack.rig.estimator if stack.rig is not None else None
+    return (sim.engine_s if sim is not None else 0.0, sim.rays_s if sim is not None else 0.0,
+            estimator.matching_s if estimator is not None else 0.0)
 
 
 def write_outputs(out: Path, world: World, gmap: GraphMap, result: RunResult,

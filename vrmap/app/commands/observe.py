@@ -79,23 +79,26 @@ class ObservedBase:
             self.animation.frame(gmap, self.base.pose(), self.path, 0)
 
 
-def control_tap(recorder: Recorder, base, clock: Callable[[], float],
+def control_tap(recorder: Recorder | None, base, clock: Callable[[], float],
                 track: Track | None = None) -> Callable[[np.ndarray], None]:
     """A wheeled base's `on_control` (PhysicsBase, HardwareBase): at each control tick, the
     commanded and measured wheel speeds (`base.measured()`), the true pose
     (`base.true_pose()`, None on a real base), the odometry (the wheels' encoder angles
     through `base.kinematics`, integrated from where the base stands now) and the pose the
-    base believes (`base.pose()`) go to `recorder`, the truth and the belief to `track`."""
+    base believes (`base.pose()`) go to `recorder` (if any), the truth and the belief to
+    `track` (if any)."""
     odometry = Odometry(base.kinematics, base.pose(), base.measured()[0])
 
     def tap(command: np.ndarray) -> None:
         t = clock()
-        angles, speeds = base.measured()
-        recorder.wheels(t, command, speeds)
-        odom = odometry.update(angles)
         true, believed = base.true_pose(), base.pose()
         if track is not None:
             track.add(t, true, believed)
+        if recorder is None:
+            return
+        angles, speeds = base.measured()
+        recorder.wheels(t, command, speeds)
+        odom = odometry.update(angles)
         if true is None:
             recorder.pose(t, believed, odom)  # a real base: base_link is where it believes
         else:
