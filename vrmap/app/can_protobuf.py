@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 from google.protobuf import descriptor_pb2
 
-from firmware_proto.messages import BY_CMD, Field, MessageDef, split_id
+from firmware_proto.messages import BY_CMD, CMD_MASK, Field, MessageDef, split_id
 
 PACKAGE = "vrmap.can"
 _FRAME_FIELDS = (("id", "UINT32"), ("node", "UINT32"), ("message", "STRING"),
@@ -135,20 +135,32 @@ def _layout(cmd: int) -> _Layout:
                                       enumerate(msg.fields, start=1)), msg.shortest, msg.dlc)
 
 
+@functools.cache
+def _frame(arbitration_id: int) -> tuple[str, str, bytes]:
+    """(topic, protobuf message name, the encoded `id` and `node` fields) of a frame id."""
+    node, cmd = split_id(arbitration_id)
+    name = _layout(cmd).name
+    return (f"/can/node{node}/{name}", f"{PACKAGE}.{name if cmd in BY_CMD else 'Frame'}",
+            _key(1, _VARINT) + _varint(arbitration_id) + _key(2, _VARINT) + _varint(node))
+
+
+_DLC = tuple(_key(6, _VARINT) + _varint(n) for n in range(16))
+_DATA = tuple(_key(7, _LENGTH) + _varint(2 * n) for n in range(16))
+"""The encoded `dlc` field, and the `data` field's key and length, by payload length."""
+_SIGNALS_KEY = _key(_SIGNALS, _LENGTH)
+
+
 def encode_frame(arbitration_id: int, data: bytes, rtr: bool, dlc: int,
                  rx: bool) -> tuple[str, str, bytes]:
     """(topic `/can/node<N>/<message>`, protobuf message name, encoded message) of a frame."""
-    node, cmd = split_id(arbitration_id)
-    layout = _layout(cmd)
-    out = [_key(1, _VARINT), _varint(arbitration_id), _key(2, _VARINT), _varint(node),
-           layout.header[rx, rtr], _key(6, _VARINT), _varint(dlc)]
+    topic, name, head = _frame(arbitration_id)
+    layout = _layout(arbitration_id & CMD_MASK)
+    out = [head, layout.header[rx, rtr], _DLC[dlc]]
     if data:
-        text = data.hex().encode()
-        out += [_key(7, _LENGTH), _varint(len(text)), text]
+        out += [_DATA[len(data)], data.hex().encode()]
     if not rtr and layout.signals and layout.shortest <= len(data) <= layout.longest:
         payload = data + bytes(layout.longest - len(data))
         whole = int.from_bytes(payload, "little")
-        signals = b"".join(encode(payload, whole) for encode in layout.signals)
-        out += [_key(_SIGNALS, _LENGTH), _varint(len(signals)), signals]
-    name = layout.name if cmd in BY_CMD else "Frame"
-    return f"/can/node{node}/{layout.name}", f"{PACKAGE}.{name}", b"".join(out)
+        signals = b"".join([encode(payload, whole) for encode in layout.signals])
+        out += [_SIGNALS_KEY, _varint(len(signals)), signals]
+    return topic, name, b"".join(out)
