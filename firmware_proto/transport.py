@@ -215,7 +215,7 @@ class LocalBus:
     With an `uplink` (a transport on another bus: python-can's virtual bus the host is on)
     the endpoints sit behind it as CAN nodes behind one connection: what an endpoint sends
     also goes out on the uplink at once, and whatever the uplink receives reaches every
-    endpoint when one of them next receives. Several emulated controllers then cost the
+    endpoint when one of them next finds its own queue empty. Several emulated controllers then cost the
     virtual bus one copy per frame instead of one per controller. The bus owns its uplink
     (`close`)."""
 
@@ -260,7 +260,7 @@ class LocalEndpoint(Transport):
             self.bus.uplink.send(arbitration_id, data, rtr, dlc)
 
     def _recv(self, timeout: float | None) -> Frame | None:
-        if self.bus.uplink is not None:
+        if not self._queue and self.bus.uplink is not None:
             self.bus._pull()
         return self._queue.popleft() if self._queue else None
 
