@@ -161,29 +161,34 @@ def scan_times(robot: RobotDescription, rho: float, scans: int = 200, poses: int
 LOOP_CASES = [(world, robot) for world in ("lab", "large") for robot in ("omni3", "quad4")]
 
 
-def loop_run(world: str, robot: str, record: bool, out) -> dict:
-    """result.json's `timing` and sim_time_s of `vrmap run --world WORLD --robot ROBOT`,
-    recorded or not."""
+def loop_run(world: str, robot: str, record: bool, out: Path) -> dict:
+    """result.json's `timing`, sim_time_s and the frames bus.log holds (recorded) of
+    `vrmap run --world WORLD --robot ROBOT`."""
     trial = trial_from(build_parser().parse_args(["run", "--world", world, "--robot", robot]))
     result = drive_trial(trial.world, trial.gmap, trial.start, trial.goal, trial.options,
                          trial.settings, out, record=record)
     if not result.reached:
         raise SystemExit(f"{world}/{robot}: {result.status}: {result.message}")
-    return {**result.timing, "sim_s": result.sim_time_s}
+    frames = len((out / "bus.log").read_text().splitlines()) if record else None
+    return {**result.timing, "sim_s": result.sim_time_s, "frames": frames}
 
 
 def loop_cost(runs: int) -> None:
-    """The loop's share of the wall time per case, recorded and not (medians of `runs`)."""
+    """The loop's share of the wall time per case, recorded and not (medians of `runs`),
+    and the ratio python-can's virtual bus alone would give the frames of the run."""
     import tempfile
 
-    print(f"  {'case':<22} {'wall s':>7} {'engine':>7} {'rays':>6} {'plan':>6} {'other':>7}"
-          f" {'ratio':>6} {'RTF':>6}")
+    per_frame = bus_frame_cost()
+    print(f"  python-can virtual bus alone: {1e6 * per_frame:.1f} us a frame (send, receipt)")
+    print(f"  {'case':<22} {'wall s':>7} {'engine':>7} {'rays':>6} {'plan':>6} {'match':>6}"
+          f" {'other':>7} {'ratio':>6} {'RTF':>6} {'frames':>7} {'bus':>5}")
     with tempfile.TemporaryDirectory() as tmp:
         for world, robot in LOOP_CASES:
             rows: dict[bool, list[dict]] = {True: [], False: []}
             for _ in range(runs):
                 for record in (True, False):
                     rows[record].append(loop_run(world, robot, record, Path(tmp)))
+            frames = rows[True][0]["frames"]
             for record in (True, False):
                 got = rows[record]
 
@@ -194,13 +199,16 @@ def loop_cost(runs: int) -> None:
                 rtf = statistics.median(r["sim_s"] / r["wall_s"] for r in got)
                 case = f"{world}/{robot}" + (" recorded" if record else "")
                 print(f"  {case:<22} {med('wall_s'):7.2f} {med('engine_s'):7.3f}"
-                      f" {med('rays_s'):6.3f} {med('planning_s'):6.3f} {med('other_s'):7.2f}"
-                      f" {ratio:6.1f} {rtf:6.1f}")
+                      f" {med('rays_s'):6.3f} {med('planning_s'):6.3f}"
+                      f" {med('matching_s'):6.2f} {med('other_s'):7.2f} {ratio:6.1f}"
+                      f" {rtf:6.1f} {frames:7d} {frames * per_frame / med('engine_s'):5.1f}")
+    print("  (ratio: (wall - engine - rays - planning) / engine; match: the estimator's part"
+          " of other; bus: frames x the bus's cost a frame / engine)")
 
 
-def bus_floor(frames: int = 20000) -> None:
-    """What one frame costs on python-can's virtual bus alone (a send and its receipt, one
-    receiver), the least every frame of a run pays."""
+def bus_frame_cost(frames: int = 20000) -> float:
+    """Wall time, s, of one frame on python-can's virtual bus alone (a send through a
+    CanTransport and its receipt on another, one receiver): the least each frame pays."""
     import can
 
     channel = f"floor{time.monotonic_ns()}"
@@ -212,11 +220,10 @@ def bus_floor(frames: int = 20000) -> None:
         for _ in range(frames):
             a.send(0x2D, data)
             b.recv(0.0)
-        per_frame = (time.perf_counter() - t0) / frames
+        return (time.perf_counter() - t0) / frames
     finally:
         a.close()
         b.close()
-    print(f"  python-can virtual bus: {1e6 * per_frame:.1f} us a frame (send and receipt)")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -228,7 +235,6 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     print("loop cost (vrmap run; ratio = (wall - engine - rays - planning) / engine):")
     loop_cost(args.runs)
-    bus_floor()
     if args.loop_only:
         return
     robot, rho = robot_and_rho(parser, args)
