@@ -20,6 +20,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import can
 import numpy as np
@@ -152,12 +153,30 @@ def summarize(record: DriveRecord) -> Summary:
     )
 
 
+class Tick(NamedTuple):
+    """One control tick of a drive: a row of `DriveRecord`'s arrays (truth None on a real
+    base), yaw as measured (not yet unwrapped)."""
+
+    t: float
+    segment: int
+    reference: np.ndarray
+    twist: np.ndarray
+    commanded: np.ndarray
+    velocity: np.ndarray
+    position: np.ndarray
+    odometry: np.ndarray
+    truth: np.ndarray | None
+    saturated: bool
+
+
 def run(pattern: Pattern, kinematics: OmniKinematics, rig: Rig, *,
         control_hz: float = CONTROL_HZ, kp: float = KP, k_yaw: float = K_YAW,
-        settle_s: float = SETTLE_S) -> DriveRecord:
+        settle_s: float = SETTLE_S,
+        on_tick: Callable[[float, Tick], object] | None = None) -> DriveRecord:
     """Drive `pattern` on the run's own odometry through `kinematics`, from the pose the
     rig feeds back at the start, and hold its final pose for `settle_s` s. The wheels must
-    be up; they are left commanded to zero (halted, if they faulted)."""
+    be up; they are left commanded to zero (halted, if they faulted). `on_tick` gets each
+    tick as it is driven, with the rig's recording clock, s (`DriveRecord.t0` + t)."""
     limit = kinematics.geometry.max_speed
     start = np.array(rig.feedback()[0], dtype=float)
     odometry = Odometry(kinematics, start, rig.measured()[0])
@@ -177,8 +196,11 @@ def run(pattern: Pattern, kinematics: OmniKinematics, rig: Rig, *,
         speeds = kinematics.inverse(world_to_body(world, odom[2]))
         command = saturate(speeds, limit)
         rig.command(command)
-        rows.append((t, pattern.segment_at(t), ref, kinematics.forward(command), command,
-                     velocities, angles, odom, truth, bool(np.any(command != speeds))))
+        tick = Tick(t, pattern.segment_at(t), ref, kinematics.forward(command), command,
+                    velocities, angles, odom, truth, bool(np.any(command != speeds)))
+        rows.append(tick)
+        if on_tick is not None:
+            on_tick(t0 + t, tick)
         return True
 
     t0 = rig.clock()
@@ -190,7 +212,7 @@ def run(pattern: Pattern, kinematics: OmniKinematics, rig: Rig, *,
     return _record(pattern, rows, faults[0], t0)
 
 
-def _record(pattern: Pattern, rows: list[tuple], fault: str | None, t0: float) -> DriveRecord:
+def _record(pattern: Pattern, rows: list[Tick], fault: str | None, t0: float) -> DriveRecord:
     t, seg, ref, twist, cmd, vel, pos, odom, truth, sat = (list(c) for c in zip(*rows,
                                                                                   strict=True))
     true = None
@@ -212,12 +234,14 @@ def empty_room(half_width: float) -> World:
 
 def drive(pattern: Pattern, kinematics: OmniKinematics, options: BaseOptions,
           bus_log: Path | str | None = None,
-          bus_tap: Callable[[can.Message], object] | None = None) -> DriveRecord:
+          bus_tap: Callable[[can.Message], object] | None = None,
+          on_tick: Callable[[float, Tick], object] | None = None) -> DriveRecord:
     """Drive `pattern` on the base `options` describe (physics simulation, a real base, or
     hardware in the loop), in an empty room, from its centre, on its odometry (`run`): the
     simulated robot is options.robot (and its mismatch) while
     the controller computes with `kinematics` (to test calibration, they differ). Every
-    bus frame goes to `bus_log` and `bus_tap` (robot.assembly.open_base).
+    bus frame goes to `bus_log` and `bus_tap` (robot.assembly.open_base), every control
+    tick to `on_tick` (`run`).
     Raises SettingError for a bad option, BusError if the bus cannot be opened, DriveError
     if the wheels do not come up."""
     room = empty_room(pattern.reach() + ROOM_MARGIN)
@@ -226,4 +250,4 @@ def drive(pattern: Pattern, kinematics: OmniKinematics, options: BaseOptions,
         if stack.rig is None:
             raise SettingError(f"{options.mode} mode has no wheels to drive (use physics mode)",
                                setting="mode", value=options.mode)
-        return run(pattern, kinematics, stack.rig)
+        return run(pattern, kinematics, stack.rig, on_tick=on_tick)

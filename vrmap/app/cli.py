@@ -11,6 +11,7 @@ from robot.description import BUNDLED
 from robot.localization import LOCALIZE
 from robot.patterns import DEFAULT_SIZE, DEFAULT_SPEED, PATTERNS, UMBMARK_SIZE
 from robot.world_files import BUILTINS, DEFAULT_CELL_SIZE, MAPS
+from vrmap.app import live
 from vrmap.app.batch import EXECUTORS
 from vrmap.errors import VrmapError
 from vrmap.params import PLANNERS, RunSettings
@@ -106,6 +107,13 @@ def add_robot(p: argparse.ArgumentParser, mode: str = "physics",
     p.add_argument("--gui", action="store_true", help="PyBullet window with the map drawn")
 
 
+def add_live(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--live", nargs="?", type=live.address, const=(live.HOST, live.PORT),
+                   metavar="[HOST:]PORT",
+                   help="serve the run's topics to Foxglove as it drives, on "
+                        f"ws://HOST:PORT (default {live.HOST}:{live.PORT}; port 0: any free)")
+
+
 def add_planner(p: argparse.ArgumentParser, default: str) -> None:
     p.add_argument("--planner", choices=PLANNERS, default=default,
                    help=f"frontier: global search around the walls seen; rtastar: the "
@@ -153,6 +161,7 @@ def build_parser() -> Parser:
                      help="hardware in the loop: the real wheel controllers on --bus/--channel "
                           "drive a simulated base in --world")
     run.add_argument("--animate", action="store_true", help="also write run.gif")
+    add_live(run)
     run.add_argument("--out", default="vrmap-out")
 
     trials = sub.add_parser("trials", help="the paper's three-trial experiment, map kept")
@@ -204,6 +213,7 @@ def build_parser() -> Parser:
     serve.add_argument("--state", metavar="DIR",
                        help="the emulated controllers' saved configuration, kept across "
                             "serves (default: OUT/odrive-state)")
+    add_live(serve)
 
     study = sub.add_parser("study", help="trials over worlds, robots, planners and parameter "
                                          "grids, from a TOML file")
@@ -249,6 +259,7 @@ def build_parser() -> Parser:
     drive.add_argument("--measured-return", metavar="CW_X,CW_Y,CCW_X,CCW_Y",
                        help="real base, --pattern umbmark: each square's measured return "
                             "error, m, in its start frame (x forward, y left)")
+    add_live(drive)
     drive.add_argument("--out", default="vrmap-out")
     return parser
 

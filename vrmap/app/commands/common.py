@@ -12,6 +12,8 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
+import foxglove
+
 from robot.assembly import BaseOptions, Stack, open_base
 from robot.description import RobotDescription
 from robot.real_base import sensor_poses
@@ -21,6 +23,7 @@ from vrmap import mapfile
 from vrmap.app.animation import Animation
 from vrmap.app.batch import run_batch
 from vrmap.app.commands.observe import ObservedBase, control_tap
+from vrmap.app.live import Address, live_view
 from vrmap.app.plot import save_map_figure
 from vrmap.app.progress import Progress
 from vrmap.app.recording import Recorder
@@ -210,24 +213,27 @@ def status_line(progress: Progress | None = None):
     return show
 
 
-def robot_recorder(path: Path | None, robot: RobotDescription) -> Recorder:
-    """A recorder of `robot`'s runs: its scanners' frames and poses, its footprint."""
+def robot_recorder(path: Path | None, robot: RobotDescription,
+                   context: foxglove.Context | None = None) -> Recorder:
+    """A recorder of `robot`'s runs (on `context`, e.g. `live_view`'s): its scanners' frames
+    and poses, its footprint."""
     return Recorder(path, [s.link for s in robot.scanners], sensor_poses(robot)[:, :3],
-                    robot_radius=robot.footprint_radius)
+                    robot_radius=robot.footprint_radius, context=context)
 
 
 def drive_trial(world: World, gmap: GraphMap, start, goal, options: BaseOptions,
                 settings: RunSettings, out: Path, explore: bool = True,
                 animation: Animation | None = None, progress: Progress | None = None,
-                track: Track | None = None) -> RunResult:
+                track: Track | None = None, live_at: Address | None = None) -> RunResult:
     """Open the base at `start`, run one trial to `goal`; record the bus to out/bus.log and
-    the run to out/run.mcap (vrmap.app.recording), frames into `animation`, the true and
-    believed poses into `track`. Live detail goes to `progress` if given, else to a status
-    line."""
+    the run to out/run.mcap (vrmap.app.recording), and serve it at `live_at` (`--live`),
+    frames into `animation`, the true and believed poses into `track`. Live detail goes to
+    `progress` if given, else to a status line."""
     out.mkdir(parents=True, exist_ok=True)
     live = status_line(progress)
-    with atomic_path(out / "bus.log") as log, atomic_path(out / "run.mcap") as mcap:
-        recorder = robot_recorder(mcap, options.description)
+    with atomic_path(out / "bus.log") as log, atomic_path(out / "run.mcap") as mcap, \
+            live_view(live_at) as context:
+        recorder = robot_recorder(mcap, options.description, context)
         try:
             try:
                 stack = open_base(world, start, options, bus_log=log,

@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
 
@@ -25,14 +26,17 @@ from robot.kinematics import OmniKinematics
 from robot.pattern_drive import (
     ROOM_MARGIN,
     DriveRecord,
+    Tick,
     drive,
     empty_room,
     speed_limit,
     summarize,
     turn_radius,
 )
+from robot.world import World
 from vrmap.app.commands.common import options_from, output_dir, robot_recorder
 from vrmap.app.commands.driveplot import save_drive_figure
+from vrmap.app.live import Address, live_view
 from vrmap.app.recording import Recorder
 from vrmap.atomic import atomic_path, write_json
 from vrmap.errors import DriveError, SettingError
@@ -114,33 +118,40 @@ def measured_return(text: str) -> tuple[tuple[float, float], tuple[float, float]
 
 
 def _drive(options: BaseOptions, pattern: patterns.Pattern, kinematics: OmniKinematics,
-           out: Path) -> DriveRecord:
-    """Drive the pattern on odometry; the bus into out/bus.log and, with the
-    record, into out/run.mcap (the simulated room too, where there is one)."""
-    with atomic_path(out / "run.mcap") as mcap, atomic_path(out / "bus.log") as log:
-        recorder = robot_recorder(mcap, options.description)
+           out: Path, live_at: Address | None = None) -> DriveRecord:
+    """Drive the pattern on odometry; the bus into out/bus.log and, with each control
+    tick, into out/run.mcap (the simulated room too, where there is one), served at
+    `live_at` (`--live`) as it drives."""
+    with atomic_path(out / "run.mcap") as mcap, atomic_path(out / "bus.log") as log, \
+            live_view(live_at) as context:
+        recorder = robot_recorder(mcap, options.description, context)
+        room = empty_room(pattern.reach() + ROOM_MARGIN)
         try:
-            record = drive(pattern, kinematics, options, bus_log=log,
-                           bus_tap=recorder.can_frame)
-            if record.truth is not None:
-                room = empty_room(pattern.reach() + ROOM_MARGIN)
-                recorder.world(record.t0, room.bounds, room.obstacles)
-            record_drive(recorder, record)
+            return drive(pattern, kinematics, options, bus_log=log,
+                         bus_tap=recorder.can_frame, on_tick=drive_tap(recorder, room))
         finally:
             recorder.close()
-    return record
 
 
-def record_drive(recorder: Recorder, record: DriveRecord) -> None:
-    """Every control tick of `record` into `recorder`: planned, measured and odometry
-    pose, commanded and measured wheel speeds, on the rig's clock."""
-    for i, t in enumerate(record.t0 + record.t):
-        recorder.planned(t, record.reference[i])
-        if record.truth is not None:
-            recorder.pose(t, record.truth[i], record.odometry[i])
+def drive_tap(recorder: Recorder, room: World) -> Callable[[float, Tick], None]:
+    """A `drive` tap: each control tick's planned, measured and odometry pose and its
+    commanded and measured wheel speeds into `recorder`, on the rig's clock t (s); the
+    simulated `room` at the first tick, where there is a true pose."""
+    first = True
+
+    def tick(t: float, row: Tick) -> None:
+        nonlocal first
+        if first and row.truth is not None:
+            recorder.world(t, room.bounds, room.obstacles)
+        first = False
+        recorder.planned(t, row.reference)
+        if row.truth is not None:
+            recorder.pose(t, row.truth, row.odometry)
         else:
-            recorder.pose(t, record.odometry[i])
-        recorder.wheels(t, record.commanded[i], record.velocity[i])
+            recorder.pose(t, row.odometry)
+        recorder.wheels(t, row.commanded, row.velocity)
+
+    return tick
 
 
 def report(record: DriveRecord, wall: float, limit: float) -> str:
@@ -219,7 +230,7 @@ def main(args) -> int:
         print(options.drawn.summary())
     wall = time.perf_counter()
     try:
-        record = _drive(options, pattern, kinematics, out)
+        record = _drive(options, pattern, kinematics, out, args.live)
     except DriveError as e:  # the command line's one line and exit status 2, as for run
         raise DriveError(f"the wheels did not come up: {e.why}", setting="bus",
                          source=e.source) from None

@@ -40,7 +40,7 @@ def main(args) -> int:
     try:
         track = Track()
         result = drive_trial(world, gmap, start, goal, options, settings, out,
-                             animation=animation, track=track)
+                             animation=animation, track=track, live_at=args.live)
         write_outputs(out, world, gmap, result, settings, options, animation, track)
     finally:
         if animation is not None:

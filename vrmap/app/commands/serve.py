@@ -46,6 +46,7 @@ from vrmap.app.commands.common import (
     robot_recorder,
     world_from,
 )
+from vrmap.app.live import live_view
 from vrmap.app.locks import Claim, Claimed, pty_claim, pty_holder
 from vrmap.app.recording import Recorder
 from vrmap.atomic import atomic_path, write_json
@@ -135,8 +136,9 @@ def _serve(args, options: ServeOptions, out: Path) -> int:
     def on_signal(signum, _frame) -> None:
         stop["signal"] = signal.Signals(signum).name
 
-    with atomic_path(out / "bus.log") as log, atomic_path(out / "run.mcap") as mcap:
-        recorder = robot_recorder(mcap, robot)
+    with atomic_path(out / "bus.log") as log, atomic_path(out / "run.mcap") as mcap, \
+            live_view(args.live) as context:
+        recorder = robot_recorder(mcap, robot, context)
         try:
             served = open_server(replace(options, bus_log=log), bus_tap=recorder.can_frame,
                                  scan_tap=recorder.laser)
