@@ -65,6 +65,8 @@ SHORTENED = {
     "vrmap run --map lab-map.json --goal 0.45,0.45 --start 5.5,0.5":
         (f"vrmap run --map lab-map.json --goal 0.45,0.45 --start 5.5,0.5 "
          f"--max-moves {_LAB_MOVES}", 1),
+    # the live view on any free port (8765 may be taken on a test machine), briefly
+    "vrmap run --live": (f"vrmap run --live 0 --max-moves {_LAB_MOVES}", 1),
     # the three trials reach their goals in kinematic mode too
     "vrmap trials --out out/trials": ("vrmap trials --out out/trials --mode kinematic", 0),
     # 8 cases x 100 trials take a minute; one trial per case runs the same code

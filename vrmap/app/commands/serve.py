@@ -6,7 +6,8 @@ format, for parameter access over CAN),
 serves until SIGINT/SIGTERM or --duration, then writes serve.json (the true pose track,
 the controllers' state changes, the frames seen, the timing of the loop), bus.log and
 run.mcap (vrmap.app.recording: the true pose and wheel speeds at the track's rate, every scan
-a host asked for, every frame on the host's link). serve.json's `track` rows are
+a host asked for, every frame on the host's link; with --live, served to Foxglove as it
+goes, `vrmap.app.live`). serve.json's `track` rows are
 (t s, x m, y m, yaw rad) of base_link in the map, yaw continuous (unwrapped, as in
 `vrmap drive`'s drive.csv): a robot that turned twice reads about 4 pi, not a saw tooth
 in [-pi, pi].
