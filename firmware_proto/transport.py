@@ -215,9 +215,9 @@ class LocalBus:
     With an `uplink` (a transport on another bus: python-can's virtual bus the host is on)
     the endpoints sit behind it as CAN nodes behind one connection: what an endpoint sends
     also goes out on the uplink at once, and whatever the uplink receives reaches every
-    endpoint when one of them next finds its own queue empty. Several emulated controllers then cost the
-    virtual bus one copy per frame instead of one per controller. The bus owns its uplink
-    (`close`)."""
+    endpoint when one of them next finds its own queue empty. Several emulated controllers
+    then cost the virtual bus one copy per frame instead of one per controller. The bus
+    owns its uplink (`close`)."""
 
     def __init__(self, uplink: Transport | None = None) -> None:
         self.uplink = uplink

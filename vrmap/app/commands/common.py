@@ -13,6 +13,7 @@ from contextlib import ExitStack
 from dataclasses import replace
 from pathlib import Path
 
+import foxglove
 import numpy as np
 
 from robot.assembly import BaseOptions, Stack, open_base
@@ -24,6 +25,7 @@ from vrmap import mapfile
 from vrmap.app.animation import Animation
 from vrmap.app.batch import run_batch
 from vrmap.app.commands.observe import ObservedBase, control_tap
+from vrmap.app.live import Address, live_view
 from vrmap.app.plot import save_map_figure
 from vrmap.app.progress import Progress
 from vrmap.app.recording import Recorder
@@ -213,26 +215,31 @@ def status_line(progress: Progress | None = None):
     return show
 
 
-def robot_recorder(path: Path | None, robot: RobotDescription) -> Recorder:
-    """A recorder of `robot`'s runs: its scanners' frames and poses, its footprint."""
+def robot_recorder(path: Path | None, robot: RobotDescription,
+                   context: foxglove.Context | None = None) -> Recorder:
+    """A recorder of `robot`'s runs (on `context`, e.g. `live_view`'s): its scanners' frames
+    and poses, its footprint."""
     return Recorder(path, [s.link for s in robot.scanners], sensor_poses(robot)[:, :3],
-                    robot_radius=robot.footprint_radius)
+                    robot_radius=robot.footprint_radius, context=context)
 
 
 def drive_trial(world: World, gmap: GraphMap, start, goal, options: BaseOptions,
                 settings: RunSettings, out: Path, explore: bool = True,
                 animation: Animation | None = None, progress: Progress | None = None,
-                track: Track | None = None, record: bool = True) -> RunResult:
+                track: Track | None = None, live_at: Address | None = None,
+                record: bool = True) -> RunResult:
     """Open the base at `start`, run one trial to `goal`; record the bus to out/bus.log and
-    the run to out/run.mcap (vrmap.app.recording) unless not `record`, frames into
-    `animation`, the true and believed poses into `track`. Live detail goes to `progress`
-    if given, else to a status line."""
+    the run to out/run.mcap (vrmap.app.recording) and serve it at `live_at` (`--live`),
+    unless not `record` (no recorder at all: benchmarks.sim's unrecorded loop), frames
+    into `animation`, the true and believed poses into `track`. Live detail goes to
+    `progress` if given, else to a status line."""
     out.mkdir(parents=True, exist_ok=True)
     live = status_line(progress)
     with ExitStack() as files:
         log = files.enter_context(atomic_path(out / "bus.log")) if record else None
         mcap = files.enter_context(atomic_path(out / "run.mcap")) if record else None
-        recorder = robot_recorder(mcap, options.description) if record else None
+        context = files.enter_context(live_view(live_at if record else None))
+        recorder = robot_recorder(mcap, options.description, context) if record else None
         try:
             try:
                 stack = open_base(world, start, options, bus_log=log,

@@ -6,7 +6,8 @@ format, for parameter access over CAN),
 serves until SIGINT/SIGTERM or --duration, then writes serve.json (the true pose track,
 the controllers' state changes, the frames seen, the timing of the loop), bus.log and
 run.mcap (vrmap.app.recording: the true pose and wheel speeds at the track's rate, every scan
-a host asked for, every frame on the host's link). serve.json's `track` rows are
+a host asked for, every frame on the host's link; with --live, served to Foxglove as it
+goes, `vrmap.app.live`). serve.json's `track` rows are
 (t s, x m, y m, yaw rad) of base_link in the map, yaw continuous (unwrapped, as in
 `vrmap drive`'s drive.csv): a robot that turned twice reads about 4 pi, not a saw tooth
 in [-pi, pi].
@@ -46,6 +47,7 @@ from vrmap.app.commands.common import (
     robot_recorder,
     world_from,
 )
+from vrmap.app.live import live_view
 from vrmap.app.locks import Claim, Claimed, pty_claim, pty_holder
 from vrmap.app.recording import Recorder
 from vrmap.atomic import atomic_path, write_json
@@ -135,8 +137,9 @@ def _serve(args, options: ServeOptions, out: Path) -> int:
     def on_signal(signum, _frame) -> None:
         stop["signal"] = signal.Signals(signum).name
 
-    with atomic_path(out / "bus.log") as log, atomic_path(out / "run.mcap") as mcap:
-        recorder = robot_recorder(mcap, robot)
+    with atomic_path(out / "bus.log") as log, atomic_path(out / "run.mcap") as mcap, \
+            live_view(args.live) as context:
+        recorder = robot_recorder(mcap, robot, context)
         try:
             served = open_server(replace(options, bus_log=log), bus_tap=recorder.can_frame,
                                  scan_tap=recorder.laser)
