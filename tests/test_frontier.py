@@ -245,3 +245,86 @@ def test_planning_only_on_a_kept_map_never_leaves_the_visited_cells():
     assert r.path_length_m <= 1.10 * optimum
     assert len(legs) <= 8
     assert math.isfinite(r.path_length_m)
+
+
+def pocket(far_frontier: bool):
+    """A ring of visited rmin-sized round cells (0.3 m, linked in turn) about a goal 0.65 m
+    from each, in open space no cell holds, as a map kept from earlier trials leaves it
+    (issue 13's soak, trials 30 and 44: every node visited); far_frontier: also a frontier
+    8 m away down a chain of cells (trial 23: the search had frontiers elsewhere to
+    exhaust first). Returns the map, the ring's nodes and the far frontier (or None)."""
+    gmap = GraphMap(Params(m=64))
+    ring = [gmap.add_node(5 + 0.65 * math.cos(a), 5 + 0.65 * math.sin(a))
+            for a in np.arange(16) * (2 * np.pi / 16)]
+    for n in ring:
+        round_cell(gmap, n, 0.3)
+    for a, b in zip(ring, ring[1:] + ring[:1], strict=True):
+        gmap.link(a, b)
+    far = None
+    if far_frontier:
+        chain = [gmap.add_node(5.65 + 0.5 * i, 5.0) for i in range(1, 16)]
+        for n in chain[:-1]:
+            round_cell(gmap, n, 0.3)
+        for a, b in zip([ring[0], *chain[:-1]], chain, strict=True):
+            gmap.link(a, b)
+        far = chain[-1]
+    gmap.set_goal((5.0, 5.0))
+    assert not gmap.goal_links
+    return gmap, ring, far
+
+
+@pytest.mark.parametrize("start", [0, 8], ids=["beside", "across"])
+def test_a_new_goal_in_a_pocket_of_visited_cells_gets_a_frontier_toward_it(start):
+    # trials 30 and 44: no unvisited node anywhere, the goal in open space 0.35 m past
+    # every cell; from any node of the ring the route ends at a new frontier nearer it
+    gmap, ring, _ = pocket(far_frontier=False)
+    n0 = gmap.n
+    planner = FrontierPlanner(gmap)
+    assert gmap.n > n0
+    assert planner.reachable(ring[start])
+    end = planner.route[-1]
+    assert end >= n0 and not gmap.visited[end]
+    assert math.dist(gmap.xy[end], gmap.goal) < 0.65
+
+
+def test_a_pocket_goal_is_headed_for_before_a_frontier_far_off():
+    # trial 23: a frontier 8 m off was all the search had, and it drove 299 moves to
+    # exhaust the map before calling the goal unreachable
+    gmap, ring, far = pocket(far_frontier=True)
+    planner = FrontierPlanner(gmap)
+    assert planner.reachable(ring[0])
+    assert planner.route[-1] != far
+    assert math.dist(gmap.xy[planner.route[-1]], gmap.goal) < 0.65
+
+
+def test_a_pocket_goal_gets_its_frontier_where_the_way_leaves_the_union_of_the_cells():
+    # trial 23 also: the four cells nearest the goal (0.3 m, about 0.6 m off) each have
+    # the point where the way to the goal leaves them inside a big cell B (1 m, 1.2 m
+    # off), so none may propose there (A-3); the way leaves the cells' union through B
+    gmap = GraphMap(Params(m=64))
+    b = gmap.add_node(0.0, 1.2)
+    round_cell(gmap, b, 1.0)
+    small = [gmap.add_node(x, y) for x, y in ((0.15, 0.6), (-0.15, 0.6), (0.45, 0.55),
+                                              (-0.45, 0.55))]
+    for n in small:
+        round_cell(gmap, n, 0.3)
+        gmap.link(n, b)
+    gmap.set_goal((0.0, 0.0))
+    near = sorted(range(gmap.n), key=lambda n: math.dist(gmap.xy[n], gmap.goal))
+    assert near[:4] == small
+    for n in small:
+        leave = gmap.xy[n] + 0.3 * (gmap.goal - gmap.xy[n]) / math.dist(gmap.xy[n], gmap.goal)
+        assert gmap.cell(b).contains(leave[None])[0]
+    planner = FrontierPlanner(gmap)
+    assert planner.reachable(small[0])
+    end = planner.route[-1]
+    assert not gmap.visited[end] and math.dist(gmap.xy[end], gmap.goal) < 0.3
+    assert b in gmap.adj[end]
+
+
+def test_a_goal_is_aimed_at_only_from_cells_within_rmax():
+    gmap, _, _ = pocket(far_frontier=False)
+    gmap.set_goal((5.0, 5.0 + 0.65 + gmap.params.rmax + 0.31))  # beyond rmax of every ring cell
+    n0 = gmap.n
+    FrontierPlanner(gmap)
+    assert gmap.n == n0

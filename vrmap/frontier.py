@@ -54,6 +54,10 @@ DOMINATED_REACH = 2.0
 into (`FrontierPlanner._dominated`)."""
 LEAVE_STEP = 0.02
 """Sampling step along the way to the goal when finding where it leaves a cell, m."""
+AIM_CELLS = 4
+"""A new goal that no visited cell holds is aimed at (rule A-1) from this many of the
+visited cells nearest it, their centres within rmax of it and no frontier linked to them
+(`FrontierPlanner._aim_at_goal`)."""
 
 @dataclass
 class _Estimate:
@@ -78,6 +82,38 @@ class FrontierPlanner:
         self._estimates: dict[int, _Estimate] = {}
         self._via: list[tuple[float, float]] = []
         self._held: dict[tuple[int, int], dict[int, bool]] = {}
+        if explore and gmap.goal is not None and not gmap.goal_links:
+            self._aim_at_goal()
+
+    def _aim_at_goal(self) -> None:
+        """Rule A-1 for a goal set after the cells near it were visited (a map kept across
+        trials): an unvisited node where the way to the goal around the walls, from the
+        nearest of the AIM_CELLS visited cells nearest it that no frontier is linked to yet,
+        first leaves the union of the visited cells (`GraphMap.propose` on the cell it
+        leaves). A-1 runs only when a node is expanded, so without this a goal in a pocket
+        that earlier trials' cells ring, all visited, has no frontier leading into it and
+        is called unreachable."""
+        g = self.gmap
+        near = g.visited_index.within(g.xy, *g.goal.tolist(), g.params.rmax)
+        near = near[[all(g.visited[m] for m in g.adj[n]) for n in near.tolist()]]
+        for n in near[np.argsort(np.hypot(*(g.xy[near] - g.goal).T))][:AIM_CELLS].tolist():
+            path = self._estimate(n).path
+            if len(path) < 2:
+                continue
+            pts, _ = _along(path, LEAVE_STEP, math.inf)
+            pts = np.vstack((path[:1], pts, path[-1:]))
+            lo, hi = pts.min(axis=0), pts.max(axis=0)
+            cells = g.visited_index.within(g.xy, *((lo + hi) / 2).tolist(),
+                                           float(np.hypot(*(hi - lo))) / 2 + g.max_radius)
+            inside = in_cells(g, cells, pts)
+            held = inside.any(axis=0)
+            if held.all():
+                continue
+            out = int(np.argmin(held))  # the first point in no cell
+            c = int(cells[np.argmax(inside[:, out - 1])])  # a cell the way leaves there
+            dx, dy = pts[out] - g.xy[c]
+            if g.propose(c, math.atan2(dy, dx)) is not None:
+                return
 
     def observe(self, current: int, scan) -> None:
         """After `current` was expanded from `scan`: store the walls it saw, add a frontier
