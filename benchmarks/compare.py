@@ -96,9 +96,7 @@ def machine() -> list[str]:
 
 def notes(worlds: list[WorldSpec], count: int, robot: RobotDescription, rho: float) -> str:
     """The method section of results.md."""
-    listed = ", ".join(
-        f"`{w.key}` (`{w.spec}`" + (f", {w.cell_size} m/cell)" if w.cell_size else ")")
-        for w in worlds)
+    listed = ", ".join(w.describe() for w in worlds)
     maze = [w for w in worlds if w.max_path != float("inf")]
     restricted = "".join(
         f" In `{w.key}` pairs are restricted to an optimum of {w.min_path:g}-{w.max_path:g} m "

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from importlib import resources
+from pathlib import Path
 
 import numpy as np
 
 from benchmarks.occupancy import disk_offsets
+from robot.grid_maps import parse_movingai
 from robot.world import World
-from robot.world_files import DEFAULT_CELL_SIZE, load_world
+from robot.world_files import DEFAULT_CELL_SIZE, MAPS, load_world
 from vrmap.app.draws import free_point
 from vrmap.params import Params
 
@@ -21,11 +24,16 @@ PASSAGE_MARGIN = 0.05
 C-space passage a few millimetres wide that no sensor-built map could resolve."""
 
 
+WORLD_DIR = Path(__file__).resolve().parent / "worlds"
+"""Worlds made for the benchmark (vrmap-world/1 JSON)."""
+
+
 @dataclass(frozen=True)
 class WorldSpec:
     """A benchmark world: `key` (short name), `spec` (a built-in name for
-    robot.world_files.load_world), `cell_size` for MovingAI maps (m; None: the loader's
-    default), and the optimum path length range of its pairs (m)."""
+    robot.world_files.load_world, or a JSON file in WORLD_DIR), `cell_size` for MovingAI
+    maps (m; None: the loader's default), `crop` (a bundled MovingAI map's top-left crop x
+    crop characters only; 0: all of it), and the optimum path length range of its pairs (m)."""
 
     key: str
     spec: str
@@ -33,9 +41,25 @@ class WorldSpec:
     min_path: float = 2.0
     max_path: float = math.inf
     seed: int = 0
+    crop: int = 0
 
     def load(self) -> World:
-        return load_world(self.spec, cell_size=self.cell_size or DEFAULT_CELL_SIZE)
+        cell = self.cell_size or DEFAULT_CELL_SIZE
+        if self.spec.endswith(".json"):
+            return load_world(str(WORLD_DIR / self.spec))
+        if not self.crop:
+            return load_world(self.spec, cell_size=cell)
+        text = resources.files("robot.worlds").joinpath("maps", MAPS[self.spec]).read_text()
+        rows = [row[: self.crop] for row in text.splitlines()[4: 4 + self.crop]]
+        header = ["type octile", f"height {len(rows)}", f"width {self.crop}", "map"]
+        world = parse_movingai("\n".join(header + rows), MAPS[self.spec], cell)
+        return replace(world, name=self.key, source=f"builtin:{self.spec}")
+
+    def describe(self) -> str:
+        """The world's spec, crop and cell size, for the method notes."""
+        crop = f", top-left {self.crop} x {self.crop} cells" if self.crop else ""
+        cell = f", {self.cell_size:g} m/cell" if self.cell_size else ""
+        return f"`{self.key}` (`{self.spec}`{crop}{cell})"
 
 
 WORLDS = (
@@ -45,7 +69,12 @@ WORLDS = (
     WorldSpec("den101d", "den101d", cell_size=0.25, seed=4),
     WorldSpec("maze512", "maze512-16-0", cell_size=0.1,
               min_path=10.0, max_path=15.0, seed=5),
+    WorldSpec("8room", "8room_000", cell_size=0.8, crop=33, seed=6),
+    WorldSpec("office", "office.json", seed=7),
 )
+"""At 0.8 m a cell of 8room_000 makes its one-cell doors 2.5 rho of the built-in robot wide
+and its rooms 5.6 m; the crop is its top-left 4 x 4 rooms (26.4 m square), so D* Lite's
+5 cm grid over the bounds stays the size of maze512's."""
 
 
 @dataclass(frozen=True)
