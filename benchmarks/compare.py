@@ -28,7 +28,13 @@ import numpy as np
 
 from benchmarks import contenders as C
 from benchmarks.pairs import END_MARGIN, PASSAGE_MARGIN, WORLDS, Pair, WorldSpec, make_pairs
-from benchmarks.report import goal_table, paired_table, results_json, summary_table
+from benchmarks.report import (
+    decision_percentiles,
+    goal_table,
+    paired_table,
+    results_json,
+    summary_table,
+)
 from benchmarks.robotargs import robot_and_rho
 from robot.bullet import p
 from robot.description import RobotDescription, load_robot
@@ -75,6 +81,14 @@ def _batch(fn, trials: list[Trial], args, label: str) -> list[dict]:
         if not r["ok"]:
             print(f"  {label} {r['key']} failed: {r['error']}", file=sys.stderr)
     return [r["result"] for r in records if r["ok"]]
+
+
+def _csv_row(r: C.Record) -> dict:
+    """A run's row of results-runs.csv: its decision times as their median and p99, ms."""
+    row = r.to_dict()
+    p50, p99 = decision_percentiles([r])
+    del row["decision_ms"]
+    return {**row, "decision_ms_median": p50, "decision_ms_p99": p99}
 
 
 def machine() -> list[str]:
@@ -139,6 +153,9 @@ def notes(worlds: list[WorldSpec], count: int, robot: RobotDescription, rho: flo
   and `move_to` (PyBullet ray casting and placing the robot, shared by all contenders). It
   includes building the map from scans (vrmap: free distance, cells, rules A/B; D* Lite: the
   occupancy update, inflation, plan repair, path extraction). Optimum: the search only.
+- Decision time (graph maps): the wall-clock time of each node visit's decision (free
+  distance, cell, rules A/B, walls, the search; `vrmap.navigator.RunResult.decision_s`),
+  pooled over the world's runs for its median and p99.
 - Map elements: graph maps nodes + links + wall segments (frontier only); D* Lite the grid's
   cells over the bounds (all are allocated and hold g, rhs, occupancy and C-space); optimum:
   C-obstacle polygon vertices.
@@ -227,7 +244,7 @@ def main(argv: list[str] | None = None) -> None:
         "",
         table,
         "",
-        "## The goals of issue 15 (vrmap = the frontier planner)",
+        "## The goals of issues 15 and 28 (vrmap = the frontier planner)",
         "",
         goals,
         "",
@@ -245,9 +262,10 @@ def main(argv: list[str] | None = None) -> None:
     (out_dir / "results.json").write_text(json.dumps(summary, indent=1) + "\n")
     runs_csv = out_dir / "results-runs.csv"
     with runs_csv.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(records[0].to_dict()))
+        rows = [_csv_row(r) for r in records]
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
-        writer.writerows(r.to_dict() for r in records)
+        writer.writerows(rows)
     print(f"\nwrote results.md, results.json and {runs_csv.name} in {out_dir} "
           f"({wall / 60:.1f} min)")
 

@@ -62,7 +62,8 @@ class Record:
     pair's known-map optimum, m. cpu_s: planning CPU, s. elements: nodes + links + wall
     segments, grid cells, or C-obstacle polygon vertices. memory_b: bytes the method keeps (see
     benchmarks.memory). max_links: most links at one node (graph maps only). clearance_m:
-    smallest distance from the track to an obstacle or wall, m."""
+    smallest distance from the track to an obstacle or wall, m. decision_ms: the wall-clock
+    time of each node visit's decision (graph maps only; vrmap.navigator.RunResult), ms."""
 
     world: str
     pair: int
@@ -76,6 +77,7 @@ class Record:
     memory_b: int
     max_links: int | None
     clearance_m: float
+    decision_ms: list[float] = dataclasses.field(default_factory=list, repr=False)
 
     @property
     def success(self) -> bool:
@@ -136,8 +138,12 @@ def run(setup: Setup, pair: Pair, name: str) -> Record:
         def size():
             return (gmap.n + gmap.link_count() + gmap.walls.count, _graph_bytes(gmap),
                     gmap.max_links_per_node())
+    decisions: list[float] = []
     try:
-        status = nav.run(pair.goal).status
+        result = nav.run(pair.goal)
+        status = result.status
+        if spec is not None:
+            decisions = [1e3 * t for t in result.decision_s]
     except BudgetExceeded:
         status = "budget"
     cpu = base.planning_s()
@@ -146,7 +152,7 @@ def run(setup: Setup, pair: Pair, name: str) -> Record:
     if status == "reached" and clearance < setup.robot.footprint_radius:
         status = "collision"
     return Record(setup.key, pair.index, name, status, moves, base.travelled_m,
-                  pair.optimum, cpu, *size(), clearance)
+                  pair.optimum, cpu, *size(), clearance, decisions)
 
 
 def _graph_bytes(gmap: GraphMap) -> int:

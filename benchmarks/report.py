@@ -9,6 +9,13 @@ import numpy as np
 
 from benchmarks.contenders import Record
 
+CPU_GOAL = 3.0
+"""Issue 28: b / a planning CPU, the median over the worlds of the ratio of per-world medians."""
+P90_SLACK = 1.05
+"""Issue 28: a's path / optimum p90 may exceed b's by this factor."""
+TAIL_GOAL = 5.0
+"""Issue 28: a's decision time p99 / median, every world."""
+
 
 def _pct(values, q: float) -> float:
     return float(np.percentile(values, q)) if len(values) else math.nan
@@ -111,16 +118,24 @@ def paired_table(records: list[Record], worlds: list[str], a: str = "vrmap",
     lines += [
         "",
         f"Goal check over all pairs both reached: planning CPU {b} / {a} = {_fmt(cpu, 1)}x "
-        f"(goal >= 5x: {'met' if cpu >= 5 else 'not met'}); map elements {_fmt(el, 0)}x "
+        f"(goal >= {CPU_GOAL:g}x: {'met' if cpu >= CPU_GOAL else 'not met'}); map elements "
+        f"{_fmt(el, 0)}x "
         f"(goal >= 100x: {'met' if el >= 100 else 'not met'}); success {a} {wins[a]}/{total}, "
         f"{b} {wins[b]}/{total}; path length {a} / {b} = {_fmt(_pct(all_len, 50))} (median).",
     ]
     return "\n".join(lines)
 
 
+def decision_percentiles(runs: list[Record]) -> tuple[float, float]:
+    """Median and p99 of the decision times of all `runs` pooled, ms (NaN if none)."""
+    ms = [t for r in runs for t in r.decision_ms]
+    return _pct(ms, 50), _pct(ms, 99)
+
+
 def results_json(records: list[Record], worlds: list[str], contenders: list[str]) -> dict:
     """{"worlds": {world: {contender: {runs, success, path_ratio_median, path_ratio_p90,
-    cpu_s_median, map_elements_median}}}}; NaN (no successful run) as null."""
+    cpu_s_median, map_elements_median, decision_ms_median, decision_ms_p99}}}}; NaN (no
+    successful run; no decision times, as for D* Lite and the optimum) as null."""
     def num(v: float):
         return None if math.isnan(v) else v
 
@@ -132,21 +147,28 @@ def results_json(records: list[Record], worlds: list[str], contenders: list[str]
             if not runs:
                 continue
             ratio = [r.path_m / r.optimum_m for r in runs if r.success]
+            p50, p99 = decision_percentiles(runs)
             out[world][name] = {
                 "runs": len(runs), "success": sum(r.success for r in runs),
                 "path_ratio_median": num(_pct(ratio, 50)), "path_ratio_p90": num(_pct(ratio, 90)),
                 "cpu_s_median": num(_pct([r.cpu_s for r in runs], 50)),
-                "map_elements_median": num(_pct([r.elements for r in runs], 50))}
+                "map_elements_median": num(_pct([r.elements for r in runs], 50)),
+                "decision_ms_median": num(p50), "decision_ms_p99": num(p99)}
     return {"worlds": out}
 
 
 def goal_table(summary: dict, a: str = "vrmap", b: str = "dstar-lite") -> str:
-    """Markdown: per world, `a` against the goals of issue 15 relative to `b` (success = runs,
-    path / optimum median <= 1.10 and p90 <= b's, planning CPU >= 5x and map elements
-    >= 100x below b's, both as ratios of the medians)."""
-    lines = [f"| world | {a} success | path / optimum median <= 1.10 | p90 <= {b}'s "
-             f"| {b} / {a} CPU (median) >= 5x | {b} / {a} map elements (median) >= 100x |",
-             "|---|---|---|---|---|---|"]
+    """Markdown: per world, `a` against the goals of issues 15 and 28 relative to `b`
+    (success = runs, path / optimum median <= 1.10 and p90 within P90_SLACK of b's, map
+    elements >= 100x below b's, decision p99 <= TAIL_GOAL x its median; planning CPU as a
+    ratio of the medians), then the CPU goal: the median over the worlds of that ratio
+    >= CPU_GOAL."""
+    lines = [f"| world | {a} success | path / optimum median <= 1.10 "
+             f"| p90 <= {b}'s (+{100 * (P90_SLACK - 1):.0f} %) | {b} / {a} CPU (median) "
+             f"| {b} / {a} map elements (median) >= 100x "
+             f"| {a} decision ms median, p99 (p99 / median <= {TAIL_GOAL:g}) |",
+             "|---|---|---|---|---|---|---|"]
+    ratios = []
     for world, row in summary["worlds"].items():
         x, y = row.get(a), row.get(b)
         if x is None or y is None:
@@ -155,13 +177,20 @@ def goal_table(summary: dict, a: str = "vrmap", b: str = "dstar-lite") -> str:
         def mark(ok: bool) -> str:
             return "met" if ok else "**not met**"
 
-        med, p90, yp90 = (v if v is not None else math.nan for v in (
-            x["path_ratio_median"], x["path_ratio_p90"], y["path_ratio_p90"]))
+        med, p90, yp90, d50, d99 = (v if v is not None else math.nan for v in (
+            x["path_ratio_median"], x["path_ratio_p90"], y["path_ratio_p90"],
+            x["decision_ms_median"], x["decision_ms_p99"]))
         cpu = y["cpu_s_median"] / x["cpu_s_median"] if x["cpu_s_median"] else math.nan
+        ratios.append(cpu)
         el = y["map_elements_median"] / x["map_elements_median"]
         lines.append(
             f"| {world} | {x['success']}/{x['runs']} ({mark(x['success'] == x['runs'])}) "
             f"| {_fmt(med)} ({mark(med <= 1.10)}) | {_fmt(p90)} vs {_fmt(yp90)} "
-            f"({mark(p90 <= yp90)}) | {_fmt(cpu, 1)}x ({mark(cpu >= 5)}) "
-            f"| {_fmt(el, 0)}x ({mark(el >= 100)}) |")
+            f"({mark(p90 <= P90_SLACK * yp90)}) | {_fmt(cpu, 1)}x "
+            f"| {_fmt(el, 0)}x ({mark(el >= 100)}) "
+            f"| {_fmt(d50)}, {_fmt(d99)}: {_fmt(d99 / d50, 1)}x ({mark(d99 <= TAIL_GOAL * d50)}) |")
+    cpu = _pct(ratios, 50)
+    lines += ["", f"Planning CPU {b} / {a}, the median over the worlds of the ratio of their "
+              f"medians: {_fmt(cpu, 1)}x (goal >= {CPU_GOAL:g}x: "
+              f"{'met' if cpu >= CPU_GOAL else 'not met'})."]
     return "\n".join(lines)

@@ -90,36 +90,50 @@ class Walls:
     # ----- building ---------------------------------------------------------------------
 
     def add_scan(self, scan: Scan) -> int:
-        """Store the new walls of `scan`; returns how many segments were added."""
-        added = 0
+        """Store the new walls of `scan`; returns how many segments were added.
+
+        One pass over all the sensors' fans (a chain never runs from one fan into the
+        next); each fan's segments are checked for duplicates against the stored walls
+        and those of the fans before it, as if the fans were stored one by one."""
         ends = scan.endpoints()
         hit = scan.hits & scan.valid()
         cut = np.flatnonzero(scan.sensor[1:] != scan.sensor[:-1]) + 1
-        for lo, hi in zip([0, *cut.tolist()], [*cut.tolist(), len(scan)], strict=True):
-            every = slice(lo, hi, BEAM_STEP)
-            added += self.add_segments(self._chains(ends[every], hit[every]))
-        return added
+        bounds = list(zip([0, *cut.tolist()], [*cut.tolist(), len(scan)], strict=True))
+        take = np.concatenate([np.arange(lo, hi, BEAM_STEP) for lo, hi in bounds])
+        fan = np.repeat(np.arange(len(bounds)), [len(range(lo, hi, BEAM_STEP))
+                                                 for lo, hi in bounds])
+        segs, seg_fan = self._chains(ends[take], hit[take], fan)
+        fresh = np.zeros((0, 4))
+        for f in np.unique(seg_fan).tolist():
+            new = self._unknown_parts(_cut(segs[seg_fan == f], MAX_LENGTH), fresh)
+            fresh = np.concatenate((fresh, new))
+        return self.restore(fresh)
 
-    def _chains(self, points: np.ndarray, hit: np.ndarray) -> np.ndarray:
-        """(k, 4) simplified, cut segments of the chains of hits `points` (in beam order);
-        a lone hit is no wall."""
+    def _chains(self, points: np.ndarray, hit: np.ndarray, fan: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """(k, 4) simplified segments of the chains of hits `points` (in beam order, each
+        beam's fan in `fan`; a chain stays in one fan), and the fan of each; a lone hit is
+        no wall."""
+        none = np.zeros((0, 4)), np.zeros(0, int)
         if not hit.any():
-            return np.zeros((0, 4))
+            return none
         gap = np.hypot(*(points[1:] - points[:-1]).T)
-        joined = hit[1:] & hit[:-1] & (gap < JOIN_SHARE * 2 * self.rho)
+        joined = hit[1:] & hit[:-1] & (gap < JOIN_SHARE * 2 * self.rho) & (fan[1:] == fan[:-1])
         # a chain starts at every hit not joined to the hit before it
         chain = np.cumsum(hit & ~np.concatenate(([False], joined))) - 1
         keep = hit.copy()
         keep[hit] = np.bincount(chain[hit])[chain[hit]] >= 2
         if not keep.any():
-            return np.zeros((0, 4))
+            return none
         labels = np.unique(chain[keep], return_inverse=True)[1]
         lines = shapely.linestrings(points[keep], indices=labels)
         simple = shapely.simplify(lines, SIMPLIFY, preserve_topology=False)
         coords, which = shapely.get_coordinates(simple, return_index=True)
         same = which[1:] == which[:-1]
-        segs = np.concatenate((coords[:-1][same], coords[1:][same]), axis=1)
-        return _cut(segs, MAX_LENGTH)
+        line_fan = np.zeros(len(lines), int)
+        line_fan[labels] = fan[keep]
+        return (np.concatenate((coords[:-1][same], coords[1:][same]), axis=1),
+                line_fan[which[:-1][same]])
 
     def add_segments(self, segs: np.ndarray) -> int:
         """Store the parts of the (k, 4) `segs` not already known; returns how many."""
@@ -186,10 +200,12 @@ class Walls:
             if lx != ly:
                 label[: self.count][label[: self.count] == ly] = lx
 
-    def _unknown_parts(self, segs: np.ndarray) -> np.ndarray:
+    def _unknown_parts(self, segs: np.ndarray, also: np.ndarray | None = None) -> np.ndarray:
         """The runs of each segment whose samples (every SAMPLE m, ends included) are
-        farther than DUPLICATE from every stored segment, widened to the next sample."""
-        if len(segs) == 0 or self.count == 0:
+        farther than DUPLICATE from every stored segment (and every one of the (j, 4)
+        `also`), widened to the next sample."""
+        also = np.zeros((0, 4)) if also is None else also
+        if len(segs) == 0 or self.count + len(also) == 0:
             return _long(segs)
         d = segs[:, 2:] - segs[:, :2]
         length = np.hypot(d[:, 0], d[:, 1])
@@ -198,10 +214,10 @@ class Walls:
         first = np.cumsum(n) - n
         t = (np.arange(len(row)) - first[row]) / (n[row] - 1)
         pts = segs[row, :2] + t[:, None] * d[row]
-        near = self._around(segs, DUPLICATE)
-        if near.size == 0:
+        known = np.concatenate((self._seg[self._around(segs, DUPLICATE)], also))
+        if len(known) == 0:
             return _long(segs)
-        fresh = point_segment_distance(pts, self._seg[near]).min(axis=1) > DUPLICATE
+        fresh = point_segment_distance(pts, known).min(axis=1) > DUPLICATE
         count = np.bincount(row, weights=fresh, minlength=len(segs)).astype(int)
         out = [segs[count == n]]
         for i in np.flatnonzero((count > 0) & (count < n)).tolist():
