@@ -219,14 +219,18 @@ class Walls:
             return _long(segs)
         fresh = point_segment_distance(pts, known).min(axis=1) > DUPLICATE
         count = np.bincount(row, weights=fresh, minlength=len(segs)).astype(int)
-        out = [segs[count == n]]
-        for i in np.flatnonzero((count > 0) & (count < n)).tolist():
-            ti = t[first[i]:first[i] + n[i]]
-            for a, b in _runs(fresh[first[i]:first[i] + n[i]]):
-                t0, t1 = ti[max(a - 1, 0)], ti[min(b + 1, n[i] - 1)]
-                out.append(np.concatenate((segs[i, :2] + t0 * d[i],
-                                           segs[i, :2] + t1 * d[i]))[None])
-        return _long(np.concatenate(out))
+        # the runs of fresh samples of the partly fresh segments, one sample wider each way
+        part = fresh & ((count > 0) & (count < n))[row]
+        last = first + n - 1
+        begins = np.flatnonzero(part & ((np.arange(len(row)) == first[row])
+                                        | ~np.concatenate(([False], part[:-1]))))
+        ends = np.flatnonzero(part & ((np.arange(len(row)) == last[row])
+                                      | ~np.concatenate((part[1:], [False]))))
+        i = row[begins]
+        t0 = t[np.maximum(begins - 1, first[i])][:, None]
+        t1 = t[np.minimum(ends + 1, last[i])][:, None]
+        runs = np.concatenate((segs[i, :2] + t0 * d[i], segs[i, :2] + t1 * d[i]), axis=1)
+        return _long(np.concatenate((segs[count == n], runs)))
 
     # ----- planning ---------------------------------------------------------------------
 
@@ -370,10 +374,3 @@ def _cut(segs: np.ndarray, longest: float) -> np.ndarray:
 def _long(segs: np.ndarray) -> np.ndarray:
     """The segments at least SHORTEST long."""
     return segs[np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1]) >= SHORTEST]
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """(first, last) index of each run of True in `mask`."""
-    edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
-    return list(zip(np.flatnonzero(edges == 1).tolist(),
-                    (np.flatnonzero(edges == -1) - 1).tolist(), strict=True))
