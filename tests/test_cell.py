@@ -160,3 +160,6 @@ def test_bend_turns_round_a_notch_the_straight_way_cuts():
     # = 2.01, against 2.55 through the centre
     assert length == pytest.approx(2 * np.hypot(0.9, 0.45), abs=0.01)
     assert notched.bend(a, np.array([-0.5, -0.9]), 0.0) is not None  # nothing in the way
+    # no way at most `longest` long: the same corner at that bound, none just below it
+    assert (notched.bend(a, b, 0.0, longest=length) == corner).all()
+    assert notched.bend(a, b, 0.0, longest=length - 1e-9) is None

@@ -17,6 +17,7 @@ from vrmap.walls import (
     JOIN_SHARE,
     SIMPLIFY,
     Walls,
+    _near_any,
     crossings,
     point_segment_distance,
 )
@@ -29,6 +30,18 @@ def walls_of(*segs) -> Walls:
     w = Walls(RHO)
     w.restore(np.array(segs, float))
     return w
+
+
+coordinate = st.floats(-6, 6, allow_nan=False)
+
+
+@given(st.lists(st.tuples(coordinate, coordinate), min_size=1, max_size=30),
+       st.lists(st.tuples(coordinate, coordinate, coordinate, coordinate), min_size=1,
+                max_size=12), st.floats(0.01, 2.0))
+def test_near_any_is_the_brute_force_nearness(points, segs, reach):
+    pts, segs = np.array(points), np.array(segs)
+    expect = point_segment_distance(pts, segs).min(axis=1) <= reach
+    assert (_near_any(pts, segs, reach) == expect).all()
 
 
 def test_point_segment_distance_to_the_inside_beyond_an_end_and_to_a_point():

@@ -16,6 +16,10 @@ MIN_CHANGE = 1e-9
 _TINY = np.finfo(float).tiny
 BEND_SHARES = np.array([1.0, 0.9, 0.8, 0.7, 0.6, 0.5])
 """Where on a vertex's ray `Cell.bend` tries a corner, as shares of the vertex radius."""
+BEND_BATCH = 64
+"""Corners `Cell.bend` tests at a time, shortest way first: testing them all (up to six
+per vertex the way sweeps, each a `holds` over the vertices it sweeps) made a few
+decisions cost 100 ms and more on maze512."""
 _RADIAL = 1e-12
 """An end this close to the centre has no direction, m."""
 
@@ -148,12 +152,12 @@ class Cell:
         ok[rows[out]] = False
         return ok
 
-    def bend(self, a, b, margin: float) -> np.ndarray | None:
+    def bend(self, a, b, margin: float, longest: float = math.inf) -> np.ndarray | None:
         """The corner X of the shortest two-leg way a-X-b inside the cell, X taken on the
         rays of the vertices that the segment a-b sweeps past (seen from the centre), at
-        BEND_SHARES of their radius less `margin` m; None if no such way is held. For two
-        points of the cell whose straight segment leaves it round an obstacle that reaches
-        in."""
+        BEND_SHARES of their radius less `margin` m; None if no such way is held or none
+        is at most `longest` m. For two points of the cell whose straight segment leaves it
+        round an obstacle that reaches in."""
         a, b = np.asarray(a, float), np.asarray(b, float)
         m, dtheta = self.m, 2 * np.pi / self.m
         first, width = (float(v) for v in swept(self.center, a, b))
@@ -163,12 +167,16 @@ class Cell:
         k, r = k[r > 0], r[r > 0]
         corners = self.center + r[:, None] * np.column_stack((np.cos(k * dtheta),
                                                               np.sin(k * dtheta)))
-        held = self.holds(a, corners) & self.holds(b, corners)
-        if not held.any():
-            return None
-        corners = corners[held]
         length = np.hypot(*(corners - a).T) + np.hypot(*(corners - b).T)
-        return corners[int(np.argmin(length))]
+        order = np.argsort(length, kind="stable")
+        corners = corners[order[length[order] <= longest]]
+        for lo in range(0, len(corners), BEND_BATCH):  # shortest first: the first held wins
+            batch = corners[lo:lo + BEND_BATCH]
+            batch = batch[self.holds(a, batch)]
+            held = np.flatnonzero(self.holds(b, batch)) if len(batch) else []
+            if len(held):
+                return batch[held[0]]
+        return None
 
     def is_arc(self) -> np.ndarray:
         """(m,) True where the boundary vertex lies on the arc of radius R (D_k >= R)."""

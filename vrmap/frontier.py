@@ -165,12 +165,9 @@ class FrontierPlanner:
         g = self.gmap
         cell = g.cell(c)
         pa, pb = g.position(a), g.position(b)
-        corner = cell.bend(pa, pb, g.params.inset)  # None unless the cell holds a and b
-        if corner is None:
-            return None
-        via = np.hypot(*(corner - pa)) + np.hypot(*(corner - pb))
         through = np.hypot(*(cell.center - pa)) + np.hypot(*(cell.center - pb))
-        return corner if via <= (1 - BEND_SAVES) * through else None
+        # None unless the cell holds a and b
+        return cell.bend(pa, pb, g.params.inset, (1 - BEND_SAVES) * through)
 
     # ----- the search -------------------------------------------------------------------
 

@@ -21,6 +21,7 @@ import math
 import numpy as np
 import shapely
 
+from vrmap.cell import ragged_ranges
 from vrmap.scan import Scan
 from vrmap.spatial import GridIndex
 
@@ -217,7 +218,7 @@ class Walls:
         known = np.concatenate((self._seg[self._around(segs, DUPLICATE)], also))
         if len(known) == 0:
             return _long(segs)
-        fresh = point_segment_distance(pts, known).min(axis=1) > DUPLICATE
+        fresh = ~_near_any(pts, known, DUPLICATE)
         count = np.bincount(row, weights=fresh, minlength=len(segs)).astype(int)
         # the runs of fresh samples of the partly fresh segments, one sample wider each way
         part = fresh & ((count > 0) & (count < n))[row]
@@ -314,6 +315,42 @@ def point_segment_distance(pts: np.ndarray, segs: np.ndarray, with_t: bool = Fal
     py -= t * aby
     d = np.hypot(px, py, out=px)
     return (d, t) if with_t else d
+
+
+def _near_any(pts: np.ndarray, segs: np.ndarray, reach: float) -> np.ndarray:
+    """(n,) True where each of the (n, 2) points is within `reach` m of one of the (k, 4)
+    segments. Only the pairs whose point lies in a grid square (side 4 * reach) that the
+    segment's box, grown by reach, overlaps are measured."""
+    side = 4 * reach
+    lo = np.floor((np.minimum(segs[:, :2], segs[:, 2:]) - reach) / side).astype(np.int64)
+    hi = np.floor((np.maximum(segs[:, :2], segs[:, 2:]) + reach) / side).astype(np.int64)
+    span = hi - lo + 1
+    # every (square, segment) pair: segment j covers span_x * span_y squares
+    seg, k = ragged_ranges(np.zeros(len(segs), np.int64), span[:, 0] * span[:, 1])
+    sq = lo[seg] + np.stack((k % span[seg, 0], k // span[seg, 0]), axis=1)
+    p = np.floor(pts / side).astype(np.int64)
+    origin = np.minimum(sq.min(axis=0, initial=0), p.min(axis=0))
+    width = int(max(sq[:, 0].max(initial=0), p[:, 0].max()) - origin[0] + 1)
+    key = (sq[:, 1] - origin[1]) * width + (sq[:, 0] - origin[0])
+    order = np.argsort(key, kind="stable")
+    key, seg = key[order], seg[order]
+    pkey = (p[:, 1] - origin[1]) * width + (p[:, 0] - origin[0])
+    first = np.searchsorted(key, pkey, side="left")
+    count = np.searchsorted(key, pkey, side="right") - first
+    point, at = ragged_ranges(first, count)
+    d = _pair_distance(pts[point], segs[seg[at]])
+    near = np.zeros(len(pts), bool)
+    near[point[d <= reach]] = True
+    return near
+
+
+def _pair_distance(pts: np.ndarray, segs: np.ndarray) -> np.ndarray:
+    """(k,) distance from each of the (k, 2) points to the segment of its row, m (the
+    arithmetic of `point_segment_distance`)."""
+    abx, aby = segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1]
+    px, py = pts[:, 0] - segs[:, 0], pts[:, 1] - segs[:, 1]
+    t = np.clip((px * abx + py * aby) / np.maximum(abx * abx + aby * aby, 1e-18), 0.0, 1.0)
+    return np.hypot(px - t * abx, py - t * aby)
 
 
 def _shortest_around(p: np.ndarray, q: np.ndarray, corners: np.ndarray, free: np.ndarray,
