@@ -21,6 +21,7 @@ import math
 import numpy as np
 import shapely
 
+from vrmap.cell import ragged_ranges
 from vrmap.scan import Scan
 from vrmap.spatial import GridIndex
 
@@ -90,36 +91,50 @@ class Walls:
     # ----- building ---------------------------------------------------------------------
 
     def add_scan(self, scan: Scan) -> int:
-        """Store the new walls of `scan`; returns how many segments were added."""
-        added = 0
+        """Store the new walls of `scan`; returns how many segments were added.
+
+        One pass over all the sensors' fans (a chain never runs from one fan into the
+        next); each fan's segments are checked for duplicates against the stored walls
+        and those of the fans before it, as if the fans were stored one by one."""
         ends = scan.endpoints()
         hit = scan.hits & scan.valid()
         cut = np.flatnonzero(scan.sensor[1:] != scan.sensor[:-1]) + 1
-        for lo, hi in zip([0, *cut.tolist()], [*cut.tolist(), len(scan)], strict=True):
-            every = slice(lo, hi, BEAM_STEP)
-            added += self.add_segments(self._chains(ends[every], hit[every]))
-        return added
+        bounds = list(zip([0, *cut.tolist()], [*cut.tolist(), len(scan)], strict=True))
+        take = np.concatenate([np.arange(lo, hi, BEAM_STEP) for lo, hi in bounds])
+        fan = np.repeat(np.arange(len(bounds)), [len(range(lo, hi, BEAM_STEP))
+                                                 for lo, hi in bounds])
+        segs, seg_fan = self._chains(ends[take], hit[take], fan)
+        fresh = np.zeros((0, 4))
+        for f in np.unique(seg_fan).tolist():
+            new = self._unknown_parts(_cut(segs[seg_fan == f], MAX_LENGTH), fresh)
+            fresh = np.concatenate((fresh, new))
+        return self.restore(fresh)
 
-    def _chains(self, points: np.ndarray, hit: np.ndarray) -> np.ndarray:
-        """(k, 4) simplified, cut segments of the chains of hits `points` (in beam order);
-        a lone hit is no wall."""
+    def _chains(self, points: np.ndarray, hit: np.ndarray, fan: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """(k, 4) simplified segments of the chains of hits `points` (in beam order, each
+        beam's fan in `fan`; a chain stays in one fan), and the fan of each; a lone hit is
+        no wall."""
+        none = np.zeros((0, 4)), np.zeros(0, int)
         if not hit.any():
-            return np.zeros((0, 4))
+            return none
         gap = np.hypot(*(points[1:] - points[:-1]).T)
-        joined = hit[1:] & hit[:-1] & (gap < JOIN_SHARE * 2 * self.rho)
+        joined = hit[1:] & hit[:-1] & (gap < JOIN_SHARE * 2 * self.rho) & (fan[1:] == fan[:-1])
         # a chain starts at every hit not joined to the hit before it
         chain = np.cumsum(hit & ~np.concatenate(([False], joined))) - 1
         keep = hit.copy()
         keep[hit] = np.bincount(chain[hit])[chain[hit]] >= 2
         if not keep.any():
-            return np.zeros((0, 4))
+            return none
         labels = np.unique(chain[keep], return_inverse=True)[1]
         lines = shapely.linestrings(points[keep], indices=labels)
         simple = shapely.simplify(lines, SIMPLIFY, preserve_topology=False)
         coords, which = shapely.get_coordinates(simple, return_index=True)
         same = which[1:] == which[:-1]
-        segs = np.concatenate((coords[:-1][same], coords[1:][same]), axis=1)
-        return _cut(segs, MAX_LENGTH)
+        line_fan = np.zeros(len(lines), int)
+        line_fan[labels] = fan[keep]
+        return (np.concatenate((coords[:-1][same], coords[1:][same]), axis=1),
+                line_fan[which[:-1][same]])
 
     def add_segments(self, segs: np.ndarray) -> int:
         """Store the parts of the (k, 4) `segs` not already known; returns how many."""
@@ -186,10 +201,12 @@ class Walls:
             if lx != ly:
                 label[: self.count][label[: self.count] == ly] = lx
 
-    def _unknown_parts(self, segs: np.ndarray) -> np.ndarray:
+    def _unknown_parts(self, segs: np.ndarray, also: np.ndarray | None = None) -> np.ndarray:
         """The runs of each segment whose samples (every SAMPLE m, ends included) are
-        farther than DUPLICATE from every stored segment, widened to the next sample."""
-        if len(segs) == 0 or self.count == 0:
+        farther than DUPLICATE from every stored segment (and every one of the (j, 4)
+        `also`), widened to the next sample."""
+        also = np.zeros((0, 4)) if also is None else also
+        if len(segs) == 0 or self.count + len(also) == 0:
             return _long(segs)
         d = segs[:, 2:] - segs[:, :2]
         length = np.hypot(d[:, 0], d[:, 1])
@@ -198,19 +215,23 @@ class Walls:
         first = np.cumsum(n) - n
         t = (np.arange(len(row)) - first[row]) / (n[row] - 1)
         pts = segs[row, :2] + t[:, None] * d[row]
-        near = self._around(segs, DUPLICATE)
-        if near.size == 0:
+        known = np.concatenate((self._seg[self._around(segs, DUPLICATE)], also))
+        if len(known) == 0:
             return _long(segs)
-        fresh = point_segment_distance(pts, self._seg[near]).min(axis=1) > DUPLICATE
+        fresh = ~_near_any(pts, known, DUPLICATE)
         count = np.bincount(row, weights=fresh, minlength=len(segs)).astype(int)
-        out = [segs[count == n]]
-        for i in np.flatnonzero((count > 0) & (count < n)).tolist():
-            ti = t[first[i]:first[i] + n[i]]
-            for a, b in _runs(fresh[first[i]:first[i] + n[i]]):
-                t0, t1 = ti[max(a - 1, 0)], ti[min(b + 1, n[i] - 1)]
-                out.append(np.concatenate((segs[i, :2] + t0 * d[i],
-                                           segs[i, :2] + t1 * d[i]))[None])
-        return _long(np.concatenate(out))
+        # the runs of fresh samples of the partly fresh segments, one sample wider each way
+        part = fresh & ((count > 0) & (count < n))[row]
+        last = first + n - 1
+        begins = np.flatnonzero(part & ((np.arange(len(row)) == first[row])
+                                        | ~np.concatenate(([False], part[:-1]))))
+        ends = np.flatnonzero(part & ((np.arange(len(row)) == last[row])
+                                      | ~np.concatenate((part[1:], [False]))))
+        i = row[begins]
+        t0 = t[np.maximum(begins - 1, first[i])][:, None]
+        t1 = t[np.minimum(ends + 1, last[i])][:, None]
+        runs = np.concatenate((segs[i, :2] + t0 * d[i], segs[i, :2] + t1 * d[i]), axis=1)
+        return _long(np.concatenate((segs[count == n], runs)))
 
     # ----- planning ---------------------------------------------------------------------
 
@@ -296,6 +317,42 @@ def point_segment_distance(pts: np.ndarray, segs: np.ndarray, with_t: bool = Fal
     return (d, t) if with_t else d
 
 
+def _near_any(pts: np.ndarray, segs: np.ndarray, reach: float) -> np.ndarray:
+    """(n,) True where each of the (n, 2) points is within `reach` m of one of the (k, 4)
+    segments. Only the pairs whose point lies in a grid square (side 4 * reach) that the
+    segment's box, grown by reach, overlaps are measured."""
+    side = 4 * reach
+    lo = np.floor((np.minimum(segs[:, :2], segs[:, 2:]) - reach) / side).astype(np.int64)
+    hi = np.floor((np.maximum(segs[:, :2], segs[:, 2:]) + reach) / side).astype(np.int64)
+    span = hi - lo + 1
+    # every (square, segment) pair: segment j covers span_x * span_y squares
+    seg, k = ragged_ranges(np.zeros(len(segs), np.int64), span[:, 0] * span[:, 1])
+    sq = lo[seg] + np.stack((k % span[seg, 0], k // span[seg, 0]), axis=1)
+    p = np.floor(pts / side).astype(np.int64)
+    origin = np.minimum(sq.min(axis=0, initial=0), p.min(axis=0))
+    width = int(max(sq[:, 0].max(initial=0), p[:, 0].max()) - origin[0] + 1)
+    key = (sq[:, 1] - origin[1]) * width + (sq[:, 0] - origin[0])
+    order = np.argsort(key, kind="stable")
+    key, seg = key[order], seg[order]
+    pkey = (p[:, 1] - origin[1]) * width + (p[:, 0] - origin[0])
+    first = np.searchsorted(key, pkey, side="left")
+    count = np.searchsorted(key, pkey, side="right") - first
+    point, at = ragged_ranges(first, count)
+    d = _pair_distance(pts[point], segs[seg[at]])
+    near = np.zeros(len(pts), bool)
+    near[point[d <= reach]] = True
+    return near
+
+
+def _pair_distance(pts: np.ndarray, segs: np.ndarray) -> np.ndarray:
+    """(k,) distance from each of the (k, 2) points to the segment of its row, m (the
+    arithmetic of `point_segment_distance`)."""
+    abx, aby = segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1]
+    px, py = pts[:, 0] - segs[:, 0], pts[:, 1] - segs[:, 1]
+    t = np.clip((px * abx + py * aby) / np.maximum(abx * abx + aby * aby, 1e-18), 0.0, 1.0)
+    return np.hypot(px - t * abx, py - t * aby)
+
+
 def _shortest_around(p: np.ndarray, q: np.ndarray, corners: np.ndarray, free: np.ndarray,
                      blocks: np.ndarray) -> tuple[float, np.ndarray]:
     """A* from p to q over the visibility graph of p, q and the free ends of the walls
@@ -354,10 +411,3 @@ def _cut(segs: np.ndarray, longest: float) -> np.ndarray:
 def _long(segs: np.ndarray) -> np.ndarray:
     """The segments at least SHORTEST long."""
     return segs[np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1]) >= SHORTEST]
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """(first, last) index of each run of True in `mask`."""
-    edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
-    return list(zip(np.flatnonzero(edges == 1).tolist(),
-                    (np.flatnonzero(edges == -1) - 1).tolist(), strict=True))
