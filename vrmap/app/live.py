@@ -3,20 +3,16 @@ Foxglove's WebSocket server on the context the run records on, to a Foxglove tha
 connects (Open connection -> Foxglove WebSocket -> ws://127.0.0.1:8765).
 
 The server sends what is logged while a client is subscribed, nothing from before (it
-keeps no latest message per topic), and stops when the run ends. Its threads run at a
-lower priority than the loop (`SERVER_NICE`): on busy cores the view waits, not the loop
-(the server drops a client's oldest messages past its backlog instead).
+keeps no latest message per topic), and stops when the run ends.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import sys
 from collections.abc import Iterator
-from contextlib import contextmanager, suppress
-from pathlib import Path
+from contextlib import contextmanager
 
 import foxglove
 
@@ -26,8 +22,6 @@ HOST = "127.0.0.1"
 """Where the server listens unless told: loopback, this machine only."""
 PORT = 8765
 """The port of `--live` given without one: Foxglove's default."""
-SERVER_NICE = 19
-"""The nice value of the server's threads (the lowest priority; the loop's is 0)."""
 
 Address = tuple[str, int]
 
@@ -52,25 +46,15 @@ def live_view(where: Address | None) -> Iterator[foxglove.Context]:
         yield context
         return
     host, port = where
-    before = _threads()
     try:
         server = foxglove.start_server(name="vrmap", host=host, port=port, context=context)
     except RuntimeError as e:  # the SDK's "FoxgloveError: Failed to bind port: <os error>"
         why = re.sub(r" \(os error \d+\)$", "", str(e).rsplit(": ", 1)[-1])
         raise SettingError(f"cannot listen on {host}:{port}: {why}", setting="live",
                            value=f"{host}:{port}") from None
-    for tid in _threads() - before:  # the SDK's runtime, started with its first server
-        with suppress(ProcessLookupError):
-            os.setpriority(os.PRIO_PROCESS, tid, SERVER_NICE)
     print(f"live: ws://{host}:{server.port} (Foxglove: Open connection, Foxglove WebSocket)",
           file=sys.stderr, flush=True)
     try:
         yield context
     finally:
         server.stop()
-
-
-def _threads() -> set[int]:
-    """This process's thread ids (Linux's /proc; elsewhere none)."""
-    task = Path("/proc/self/task")
-    return {int(t) for t in os.listdir(task)} if task.is_dir() else set()
