@@ -80,11 +80,15 @@ def test_a_run_serves_its_pose_and_scans_to_a_foxglove_client_while_it_drives(tm
                      open_timeout=PATIENCE_S) as ws:
             got = receive(ws, {"/robot/pose", scan_topic})
             driving = run.poll() is None
+            run.send_signal(signal.SIGINT)  # at once: closing the socket takes a while
     finally:
-        run.send_signal(signal.SIGINT)
+        if run.poll() is None:
+            run.send_signal(signal.SIGINT)
         status = run.wait(timeout=PATIENCE_S)
     assert driving, "the messages came, but only once the run was over"
-    assert status == 130  # interrupted, the server stopped with it
+    # interrupted, the server stopped with it; or it reached the goal in the microseconds
+    # between the poll and the signal, and wrote its result
+    assert status == 130 or (status == 0 and (tmp_path / "result.json").exists()), status
 
     _, pose = got["/robot/pose"]
     p, q = pose.pose.position, pose.pose.orientation
