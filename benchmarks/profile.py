@@ -6,8 +6,8 @@ Runs the `vrmap` contender (the frontier planner) of `benchmarks.compare` on the
 --pairs seeded pairs of each world under cProfile, and `dstar-lite` on the same pairs
 outside it; prints each run's planning CPU (s; the profiler's overhead included for
 vrmap) and writes the profile's top entries by own time and by cumulative time to --out
-(default: standard output). PyBullet's ray casting (`scan`) is in the profile but not in
-the planning CPU.
+(default: standard output), its files named from the repository or the import path.
+PyBullet's ray casting (`scan`) is in the profile but not in the planning CPU.
 """
 
 from __future__ import annotations
@@ -16,6 +16,8 @@ import argparse
 import cProfile
 import io
 import pstats
+import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -23,6 +25,17 @@ from benchmarks import contenders as C
 from benchmarks.pairs import WORLDS, make_pairs
 from robot.description import load_robot
 from vrmap.params import BUILTIN_RHO
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def relative(text: str) -> str:
+    """`text` with the files named from the repository or the import path they were found
+    on, not from this machine's directories (the longest prefix first: site-packages
+    lies in the repository's .venv)."""
+    for prefix in sorted({str(ROOT), *filter(None, sys.path)}, key=len, reverse=True):
+        text = text.replace(prefix.rstrip("/") + "/", "")
+    return text
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -57,9 +70,9 @@ def main(argv: list[str] | None = None) -> None:
     stats.sort_stats("cumulative").print_stats(60)
     if args.out:
         with open(args.out, "w") as f:
-            f.write(text.getvalue())
+            f.write(relative(text.getvalue()))
     else:
-        print(text.getvalue())
+        print(relative(text.getvalue()))
 
 
 if __name__ == "__main__":
