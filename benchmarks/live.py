@@ -1,7 +1,7 @@
 """What `--live` costs the loop: `vrmap run` (the lab, physics, virtual CAN, bus.log and
 run.mcap written) as today, with `--live` and no client, with `--live` and one Foxglove
-WebSocket client on every topic or on every topic but the CAN frames', and with the
-recorder a no-op (so that what recording itself costs shows).
+WebSocket client on every topic or on every topic but the CAN frames', and unrecorded
+(no recorder, no bus.log: so that what recording itself costs shows).
 
 Run: python -m benchmarks.live [--runs N]   (prints; not a test)
 
@@ -18,6 +18,7 @@ test extras), and counts what it is sent against what run.mcap holds.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import re
 import resource
@@ -37,26 +38,19 @@ CONFIGS = ("recorded", "live, no client", "live, every topic", "live, no /can",
            "unrecorded")
 """Today's run; --live with nobody connected; --live with a client on every topic, and on
 every topic but the CAN frames' (/can/..., most of the messages: what a 3D and a plot
-panel subscribe to); the recorder a no-op."""
+panel subscribe to); unrecorded (no recorder, no bus.log)."""
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
-
-
-class NullRecorder:
-    """A recorder that records nothing: every method a no-op."""
-
-    def __getattr__(self, name: str):
-        return lambda *args, **kwargs: None
 
 
 def child(config: str, out: str) -> int:
     """`vrmap run --out OUT` as `config` runs it, the loop's CPU time (the main thread's,
     s) written to OUT/loop_cpu_s."""
     from vrmap.app import cli
-    from vrmap.app.commands import common
+    from vrmap.app.commands import common, run
     from vrmap.navigator import Navigator
 
-    if config == "unrecorded":
-        common.robot_recorder = lambda *args, **kwargs: NullRecorder()
+    if config == "unrecorded":  # no recorder, no bus.log: benchmarks.sim's unrecorded loop
+        run.drive_trial = functools.partial(common.drive_trial, record=False)
     navigate = Navigator.run
 
     def timed(self, *args, **kwargs):

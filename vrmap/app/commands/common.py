@@ -9,7 +9,8 @@ from __future__ import annotations
 import signal
 import sys
 import tempfile
-from contextlib import ExitStack
+from collections.abc import Iterator
+from contextlib import contextmanager, nullcontext
 from dataclasses import replace
 from pathlib import Path
 
@@ -223,6 +224,23 @@ def robot_recorder(path: Path | None, robot: RobotDescription,
                     robot_radius=robot.footprint_radius, context=context)
 
 
+@contextmanager
+def recording(out: Path, robot: RobotDescription,
+              live_at: Address | None = None) -> Iterator[tuple[Path, Recorder]]:
+    """(the path to write out/bus.log to, a recorder of `robot`'s run into out/run.mcap,
+    served at `live_at` (`--live`) while the block runs). Each file is complete or not
+    there at all; without a bus the log is left empty; the recorder is closed at the end."""
+    with atomic_path(out / "bus.log") as log, atomic_path(out / "run.mcap") as mcap, \
+            live_view(live_at) as context:
+        recorder = robot_recorder(mcap, robot, context)
+        try:
+            yield log, recorder
+        finally:
+            recorder.close()
+        if not log.exists():
+            log.write_text("")  # no bus: an empty log
+
+
 def drive_trial(world: World, gmap: GraphMap, start, goal, options: BaseOptions,
                 settings: RunSettings, out: Path, explore: bool = True,
                 animation: Animation | None = None, progress: Progress | None = None,
@@ -235,28 +253,20 @@ def drive_trial(world: World, gmap: GraphMap, start, goal, options: BaseOptions,
     `progress` if given, else to a status line."""
     out.mkdir(parents=True, exist_ok=True)
     live = status_line(progress)
-    with ExitStack() as files:
-        log = files.enter_context(atomic_path(out / "bus.log")) if record else None
-        mcap = files.enter_context(atomic_path(out / "run.mcap")) if record else None
-        context = files.enter_context(live_view(live_at if record else None))
-        recorder = robot_recorder(mcap, options.description, context) if record else None
+    recorded = (recording(out, options.description, live_at) if record
+                else nullcontext((None, None)))
+    with recorded as (log, recorder):
         try:
-            try:
-                stack = open_base(world, start, options, bus_log=log,
-                                  bus_tap=recorder.can_frame if recorder else None)
-            except DriveError as e:
-                raise DriveError(f"the wheels did not come up: {e.why}", setting="bus",
-                                 source=e.source) from None
-            with stack:
-                result = _navigate(stack, world, gmap, start, goal, options, settings,
-                                   explore, recorder, animation, live, track)
-        finally:
-            if recorder is not None:
-                recorder.close()
-        if live and progress is None:
-            print(file=sys.stderr)
-        if log is not None and not log.exists():
-            log.write_text("")  # no bus: an empty log
+            stack = open_base(world, start, options, bus_log=log,
+                              bus_tap=recorder.can_frame if recorder else None)
+        except DriveError as e:
+            raise DriveError(f"the wheels did not come up: {e.why}", setting="bus",
+                             source=e.source) from None
+        with stack:
+            result = _navigate(stack, world, gmap, start, goal, options, settings,
+                               explore, recorder, animation, live, track)
+    if live and progress is None:
+        print(file=sys.stderr)
     return result
 
 

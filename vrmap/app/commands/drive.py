@@ -34,9 +34,9 @@ from robot.pattern_drive import (
     turn_radius,
 )
 from robot.world import World
-from vrmap.app.commands.common import options_from, output_dir, robot_recorder
+from vrmap.app.commands.common import options_from, output_dir, recording
 from vrmap.app.commands.driveplot import save_drive_figure
-from vrmap.app.live import Address, live_view
+from vrmap.app.live import Address
 from vrmap.app.recording import Recorder
 from vrmap.atomic import atomic_path, write_json
 from vrmap.errors import DriveError, SettingError
@@ -122,15 +122,10 @@ def _drive(options: BaseOptions, pattern: patterns.Pattern, kinematics: OmniKine
     """Drive the pattern on odometry; the bus into out/bus.log and, with each control
     tick, into out/run.mcap (the simulated room too, where there is one), served at
     `live_at` (`--live`) as it drives."""
-    with atomic_path(out / "run.mcap") as mcap, atomic_path(out / "bus.log") as log, \
-            live_view(live_at) as context:
-        recorder = robot_recorder(mcap, options.description, context)
+    with recording(out, options.description, live_at) as (log, recorder):
         room = empty_room(pattern.reach() + ROOM_MARGIN)
-        try:
-            return drive(pattern, kinematics, options, bus_log=log,
-                         bus_tap=recorder.can_frame, on_tick=drive_tap(recorder, room))
-        finally:
-            recorder.close()
+        return drive(pattern, kinematics, options, bus_log=log, bus_tap=recorder.can_frame,
+                     on_tick=drive_tap(recorder, room))
 
 
 def drive_tap(recorder: Recorder, room: World) -> Callable[[float, Tick], None]:

@@ -44,10 +44,9 @@ from vrmap.app.commands.common import (
     check_point,
     check_seed,
     params_from,
-    robot_recorder,
+    recording,
     world_from,
 )
-from vrmap.app.live import live_view
 from vrmap.app.locks import Claim, Claimed, pty_claim, pty_holder
 from vrmap.app.recording import Recorder
 from vrmap.atomic import atomic_path, write_json
@@ -137,30 +136,24 @@ def _serve(args, options: ServeOptions, out: Path) -> int:
     def on_signal(signum, _frame) -> None:
         stop["signal"] = signal.Signals(signum).name
 
-    with atomic_path(out / "bus.log") as log, atomic_path(out / "run.mcap") as mcap, \
-            live_view(args.live) as context:
-        recorder = robot_recorder(mcap, robot, context)
+    with recording(out, robot, args.live) as (log, recorder):
+        served = open_server(replace(options, bus_log=log), bus_tap=recorder.can_frame,
+                             scan_tap=recorder.laser)
         try:
-            served = open_server(replace(options, bus_log=log), bus_tap=recorder.can_frame,
-                                 scan_tap=recorder.laser)
-            try:
-                # released before the ptys close: the kernel may give one to the next serve
-                with ExitStack() as claims:
-                    for path in own_ptys(options, served):
-                        claims.enter_context(pty_claim(path))
-                    recorder.world(0.0, world.bounds, world.obstacles)
-                    served.server.observer = sampler(recorder, served.server)
-                    write_endpoints(out / ENDPOINTS)
-                    served.endpoints = str((out / ENDPOINTS).resolve())
-                    for signum in (signal.SIGINT, signal.SIGTERM):
-                        signal.signal(signum, on_signal)
-                    print(json.dumps(served.ready_line()), flush=True)
-                    report = served.server.run(lambda: stop["signal"] is not None,
-                                               args.duration)
-            finally:
-                served.close()
+            # released before the ptys close: the kernel may give one to the next serve
+            with ExitStack() as claims:
+                for path in own_ptys(options, served):
+                    claims.enter_context(pty_claim(path))
+                recorder.world(0.0, world.bounds, world.obstacles)
+                served.server.observer = sampler(recorder, served.server)
+                write_endpoints(out / ENDPOINTS)
+                served.endpoints = str((out / ENDPOINTS).resolve())
+                for signum in (signal.SIGINT, signal.SIGTERM):
+                    signal.signal(signum, on_signal)
+                print(json.dumps(served.ready_line()), flush=True)
+                report = served.server.run(lambda: stop["signal"] is not None, args.duration)
         finally:
-            recorder.close()
+            served.close()
     doc = {"format": "vrmap-serve/1", "world": world.name, **served.ready_line(),
            "ended_by": stop["signal"] or "duration", "unix_t0": served.server.unix_t0,
            "robot": robot.name, "bench": args.bench, "watchdog_s": args.watchdog,
