@@ -423,7 +423,7 @@ def decode(arbitration_id: int, data: bytes) -> tuple[int, MessageDef, dict[str,
         raise ValueError(f"{msg.name}: {len(data)} bytes, expected {expected}")
     if not msg.fields:
         return node_id, msg, {}
-    padded = bytes(data) + bytes(msg.dlc - len(data)) if len(data) < msg.dlc else bytes(data)
+    padded = bytes(data) + bytes(msg.dlc - len(data))
     values = _dbc_message(cmd_id).decode(padded, decode_choices=False, scaling=True)
     return node_id, msg, values
 
