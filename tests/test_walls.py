@@ -51,6 +51,9 @@ def test_point_segment_distance_to_the_inside_beyond_an_end_and_to_a_point():
     assert d[:, 0] == pytest.approx([1.0, 1.0, math.sqrt(2)])
     assert t[:, 0] == pytest.approx([0.5, 1.0, 0.0])
     assert d[:, 1] == pytest.approx([0.0, math.sqrt(5), 2.0])  # a zero-length segment
+    pts = np.array([[1.0, 1.0], [3.0, 0.0]])
+    d, t = point_segment_distance(pts, segs, with_t=True, paired=True)  # row with row
+    assert (d == [1.0, math.sqrt(5)]).all() and (t == [0.5, 0.0]).all()
 
 
 grid = st.integers(0, 6)

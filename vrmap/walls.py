@@ -302,13 +302,18 @@ def crossings(a: np.ndarray, b: np.ndarray, segs: np.ndarray) -> np.ndarray:
     return (o1 * o2 < 0) & (o3 * o4 < 0)
 
 
-def point_segment_distance(pts: np.ndarray, segs: np.ndarray, with_t: bool = False):
-    """(n, k) distance from each of the (n, 2) points to each of the (k, 4) segments, m;
-    with_t: also the (n, k) parameter in [0, 1] of the nearest point along the segment."""
+def point_segment_distance(pts: np.ndarray, segs: np.ndarray, with_t: bool = False,
+                           paired: bool = False):
+    """(n, k) distance from each of the (n, 2) points to each of the (k, 4) segments, m
+    (`paired`: (n,), from each point to the segment of its row, k = n); with_t: also the
+    parameter in [0, 1] of the nearest point along the segment."""
     ax, ay = segs[:, 0], segs[:, 1]
     abx, aby = segs[:, 2] - ax, segs[:, 3] - ay
     len2 = np.maximum(abx * abx + aby * aby, 1e-18)
-    px, py = pts[:, :1] - ax, pts[:, 1:] - ay  # (n, k) from each segment's start
+    if paired:
+        px, py = pts[:, 0] - ax, pts[:, 1] - ay  # (n,) from its segment's start
+    else:
+        px, py = pts[:, :1] - ax, pts[:, 1:] - ay  # (n, k) from each segment's start
     t = (px * abx + py * aby) / len2
     np.clip(t, 0.0, 1.0, out=t)
     px -= t * abx
@@ -338,19 +343,10 @@ def _near_any(pts: np.ndarray, segs: np.ndarray, reach: float) -> np.ndarray:
     first = np.searchsorted(key, pkey, side="left")
     count = np.searchsorted(key, pkey, side="right") - first
     point, at = ragged_ranges(first, count)
-    d = _pair_distance(pts[point], segs[seg[at]])
+    d = point_segment_distance(pts[point], segs[seg[at]], paired=True)
     near = np.zeros(len(pts), bool)
     near[point[d <= reach]] = True
     return near
-
-
-def _pair_distance(pts: np.ndarray, segs: np.ndarray) -> np.ndarray:
-    """(k,) distance from each of the (k, 2) points to the segment of its row, m (the
-    arithmetic of `point_segment_distance`)."""
-    abx, aby = segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1]
-    px, py = pts[:, 0] - segs[:, 0], pts[:, 1] - segs[:, 1]
-    t = np.clip((px * abx + py * aby) / np.maximum(abx * abx + aby * aby, 1e-18), 0.0, 1.0)
-    return np.hypot(px - t * abx, py - t * aby)
 
 
 def _shortest_around(p: np.ndarray, q: np.ndarray, corners: np.ndarray, free: np.ndarray,
